@@ -1,0 +1,17 @@
+//! motionmap engine: BVH takes in, a searchable motion map out.
+//!
+//! The modules follow the pipeline of the paper (Sakamoto, Kuriyama & Kaneko, *Motion map*):
+//! [`bvh`] reads and cuts takes, [`pose`] turns a take into posture vectors, [`samples`]
+//! picks the training postures, [`som`] trains the map, [`bmu`] maps frames to nodes,
+//! [`cluster`] finds the posture icons and [`index`] answers key-posture searches.
+//! [`synth`] writes synthetic takes with known answers for tests and benches.
+//! Nothing here knows about gRPC, redb or tokio.
+
+pub mod bmu;
+pub mod bvh;
+pub mod cluster;
+pub mod index;
+pub mod pose;
+pub mod samples;
+pub mod som;
+pub mod synth;

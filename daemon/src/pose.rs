@@ -1,1 +1,448 @@
-//! TODO
+//! Posture vectors: forward kinematics, the canonical body points of any rig (alias table),
+//! and the root-relative, facing- and height-normalised vector of every frame.
+//!
+//! A posture vector holds the 16 canonical points other than the pelvis (which is the
+//! origin), each `(x, y, z)` in a frame where +Y is up, the hips' left-right axis is +X and
+//! one unit is the performer's body length, so takes of different rigs, sizes and headings
+//! land on the same nodes.
+
+use crate::bvh::{Channel, Motion, Skeleton};
+use glam::{Mat3, Quat, Vec3};
+use rayon::prelude::*;
+
+/// The canonical body points, in vector order. `Pelvis` is the origin and not stored.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Point {
+    Pelvis,
+    Spine,
+    Chest,
+    Neck,
+    Head,
+    LeftShoulder,
+    LeftElbow,
+    LeftWrist,
+    RightShoulder,
+    RightElbow,
+    RightWrist,
+    LeftHip,
+    LeftKnee,
+    LeftAnkle,
+    LeftToe,
+    RightHip,
+    RightKnee,
+    RightAnkle,
+    RightToe,
+}
+
+/// Every canonical point, pelvis first.
+pub const POINTS: [Point; 19] = [
+    Point::Pelvis,
+    Point::Spine,
+    Point::Chest,
+    Point::Neck,
+    Point::Head,
+    Point::LeftShoulder,
+    Point::LeftElbow,
+    Point::LeftWrist,
+    Point::RightShoulder,
+    Point::RightElbow,
+    Point::RightWrist,
+    Point::LeftHip,
+    Point::LeftKnee,
+    Point::LeftAnkle,
+    Point::LeftToe,
+    Point::RightHip,
+    Point::RightKnee,
+    Point::RightAnkle,
+    Point::RightToe,
+];
+
+/// Floats per posture vector: every point but the pelvis, three coordinates each.
+pub const DIM: usize = (POINTS.len() - 1) * 3;
+
+/// The stick figure's bones between canonical points (for rendering).
+pub const BONES: [(Point, Point); 18] = [
+    (Point::Pelvis, Point::Spine),
+    (Point::Spine, Point::Chest),
+    (Point::Chest, Point::Neck),
+    (Point::Neck, Point::Head),
+    (Point::Chest, Point::LeftShoulder),
+    (Point::LeftShoulder, Point::LeftElbow),
+    (Point::LeftElbow, Point::LeftWrist),
+    (Point::Chest, Point::RightShoulder),
+    (Point::RightShoulder, Point::RightElbow),
+    (Point::RightElbow, Point::RightWrist),
+    (Point::Pelvis, Point::LeftHip),
+    (Point::LeftHip, Point::LeftKnee),
+    (Point::LeftKnee, Point::LeftAnkle),
+    (Point::LeftAnkle, Point::LeftToe),
+    (Point::Pelvis, Point::RightHip),
+    (Point::RightHip, Point::RightKnee),
+    (Point::RightKnee, Point::RightAnkle),
+    (Point::RightAnkle, Point::RightToe),
+];
+
+impl Point {
+    /// Position of the point in [`POINTS`].
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    /// A readable name for messages.
+    pub fn label(self) -> &'static str {
+        match self {
+            Point::Pelvis => "pelvis",
+            Point::Spine => "spine",
+            Point::Chest => "chest",
+            Point::Neck => "neck",
+            Point::Head => "head",
+            Point::LeftShoulder => "left shoulder",
+            Point::LeftElbow => "left elbow",
+            Point::LeftWrist => "left wrist",
+            Point::RightShoulder => "right shoulder",
+            Point::RightElbow => "right elbow",
+            Point::RightWrist => "right wrist",
+            Point::LeftHip => "left hip",
+            Point::LeftKnee => "left knee",
+            Point::LeftAnkle => "left ankle",
+            Point::LeftToe => "left toe",
+            Point::RightHip => "right hip",
+            Point::RightKnee => "right knee",
+            Point::RightAnkle => "right ankle",
+            Point::RightToe => "right toe",
+        }
+    }
+
+    /// Base names tried for this point, in priority order; sided points get side marks added.
+    fn aliases(self) -> (&'static [&'static str], Option<bool>) {
+        const SHOULDER: &[&str] = &["upperarm", "arm", "shoulder"];
+        const ELBOW: &[&str] = &["forearm", "lowerarm", "elbow"];
+        const WRIST: &[&str] = &["hand", "wrist"];
+        const HIP: &[&str] = &["upleg", "upperleg", "thigh", "hip"];
+        const KNEE: &[&str] = &["leg", "lowerleg", "knee", "calf", "shin"];
+        const ANKLE: &[&str] = &["foot", "ankle"];
+        const TOE: &[&str] = &["toebase", "toes", "toe", "ball"];
+        match self {
+            Point::Pelvis => (&["hips", "pelvis", "hip"], None),
+            Point::Spine => (&["spine", "spine01", "lowerback", "abdomen"], None),
+            Point::Chest => (
+                &["chest", "spine2", "spine03", "spine1", "upperchest", "spine02"],
+                None,
+            ),
+            Point::Neck => (&["neck", "neck01", "neck1"], None),
+            Point::Head => (&["head"], None),
+            Point::LeftShoulder => (SHOULDER, Some(true)),
+            Point::LeftElbow => (ELBOW, Some(true)),
+            Point::LeftWrist => (WRIST, Some(true)),
+            Point::RightShoulder => (SHOULDER, Some(false)),
+            Point::RightElbow => (ELBOW, Some(false)),
+            Point::RightWrist => (WRIST, Some(false)),
+            Point::LeftHip => (HIP, Some(true)),
+            Point::LeftKnee => (KNEE, Some(true)),
+            Point::LeftAnkle => (ANKLE, Some(true)),
+            Point::LeftToe => (TOE, Some(true)),
+            Point::RightHip => (HIP, Some(false)),
+            Point::RightKnee => (KNEE, Some(false)),
+            Point::RightAnkle => (ANKLE, Some(false)),
+            Point::RightToe => (TOE, Some(false)),
+        }
+    }
+}
+
+/// Errors turning a take into posture vectors.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PoseError {
+    #[error("rig cannot be mapped: no joint found for {}", .missing.join(", "))]
+    Unmapped { missing: Vec<&'static str> },
+    #[error("degenerate rig: body length {length} (head to ankle) is not positive")]
+    Degenerate { length: f32 },
+    #[error("value {value} in frame {frame} is not a finite number")]
+    NotFinite { frame: usize, value: f32 },
+}
+
+/// Which world axis points up in a rig.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Up(pub Vec3);
+
+/// How a rig's joints map onto the canonical points, plus its up axis and body length.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RigMap {
+    /// Joint index of every canonical point, in [`POINTS`] order.
+    pub joints: [usize; POINTS.len()],
+    /// Rotation taking the rig's up axis to +Y.
+    pub up_to_y: Quat,
+    pub up: Vec3,
+    /// Head-to-ankle length along the skeleton, the unit of the posture vectors.
+    pub body_length: f32,
+}
+
+/// Lower-case, without any namespace prefix (`mixamorig:`) and without separators.
+fn normalise(name: &str) -> String {
+    let base = name.rsplit(':').next().unwrap_or(name);
+    base.chars()
+        .filter(|c| c.is_ascii_alphanumeric())
+        .map(|c| c.to_ascii_lowercase())
+        .collect()
+}
+
+fn candidates(base: &str, side: Option<bool>) -> Vec<String> {
+    match side {
+        None => vec![base.to_string()],
+        Some(left) => {
+            let (word, letter) = if left { ("left", "l") } else { ("right", "r") };
+            vec![
+                format!("{word}{base}"),
+                format!("{base}{letter}"),
+                format!("{letter}{base}"),
+                format!("{base}{word}"),
+            ]
+        }
+    }
+}
+
+/// Finds the canonical points of a skeleton through the alias table.
+pub fn find_points(skel: &Skeleton) -> Result<[usize; POINTS.len()], PoseError> {
+    let names: Vec<String> = skel.joints.iter().map(|j| normalise(&j.name)).collect();
+    let mut found = [usize::MAX; POINTS.len()];
+    let mut missing = Vec::new();
+    for p in POINTS {
+        let (bases, side) = p.aliases();
+        let hit = bases.iter().find_map(|b| {
+            candidates(b, side)
+                .iter()
+                .find_map(|c| names.iter().position(|n| n == c))
+        });
+        match hit {
+            Some(j) => found[p.index()] = j,
+            None => missing.push(p.label()),
+        }
+    }
+    if missing.is_empty() {
+        Ok(found)
+    } else {
+        Err(PoseError::Unmapped { missing })
+    }
+}
+
+fn axis_rotation(ch: Channel, degrees: f32) -> Mat3 {
+    let r = degrees.to_radians();
+    match ch.axis() {
+        0 => Mat3::from_rotation_x(r),
+        1 => Mat3::from_rotation_y(r),
+        _ => Mat3::from_rotation_z(r),
+    }
+}
+
+/// World positions of every joint for one frame's channel values (`None`: the rest pose,
+/// offsets only). Position channels replace the offset on their axis.
+pub fn world_positions(skel: &Skeleton, frame: Option<&[f32]>, out: &mut Vec<Vec3>) {
+    out.clear();
+    let mut rots: Vec<Mat3> = Vec::with_capacity(skel.joints.len());
+    for joint in &skel.joints {
+        let mut t = joint.offset;
+        let mut r = Mat3::IDENTITY;
+        if let Some(values) = frame {
+            for (k, &ch) in joint.channels.iter().enumerate() {
+                let v = values[joint.first_channel + k];
+                if ch.is_rotation() {
+                    r *= axis_rotation(ch, v);
+                } else {
+                    t[ch.axis()] = v;
+                }
+            }
+        }
+        match joint.parent {
+            Some(p) => {
+                let (pr, pp) = (rots[p], out[p]);
+                out.push(pp + pr * t);
+                rots.push(pr * r);
+            }
+            None => {
+                out.push(t);
+                rots.push(r);
+            }
+        }
+    }
+}
+
+/// Sum of bone lengths along the tree path between joints `a` and `b`.
+fn path_length(skel: &Skeleton, pos: &[Vec3], a: usize, b: usize) -> f32 {
+    let ancestors = |mut j: usize| {
+        let mut v = vec![j];
+        while let Some(p) = skel.joints[j].parent {
+            v.push(p);
+            j = p;
+        }
+        v
+    };
+    let (pa, pb) = (ancestors(a), ancestors(b));
+    let common = pa.iter().find(|j| pb.contains(j)).copied().unwrap_or(0);
+    let climb = |path: &[usize]| {
+        path.windows(2)
+            .take_while(|w| w[0] != common)
+            .map(|w| pos[w[0]].distance(pos[w[1]]))
+            .sum::<f32>()
+    };
+    climb(&pa) + climb(&pb)
+}
+
+/// The dominant of ±Y, ±Z in `v`, if `v` points clearly along one of them.
+fn up_of(v: Vec3, strict: bool) -> Option<Vec3> {
+    let len = v.length();
+    if !(len > 0.0) {
+        return None;
+    }
+    let (axis, comp) = if v.y.abs() >= v.z.abs() {
+        (Vec3::Y, v.y)
+    } else {
+        (Vec3::Z, v.z)
+    };
+    if strict && comp.abs() < 0.7 * len {
+        return None;
+    }
+    Some(axis * comp.signum())
+}
+
+/// Maps a take's rig: canonical points, up axis (from the rest pose, or from the frames
+/// when the rest pose is not upright, as in rigs whose bones run along X) and body length.
+pub fn map_rig(motion: &Motion) -> Result<RigMap, PoseError> {
+    let skel = &motion.skeleton;
+    let joints = find_points(skel)?;
+    let j = |p: Point| joints[p.index()];
+    let mut pos = Vec::new();
+    world_positions(skel, None, &mut pos);
+    let stand = |pos: &[Vec3]| {
+        pos[j(Point::Head)] - (pos[j(Point::LeftAnkle)] + pos[j(Point::RightAnkle)]) * 0.5
+    };
+    let mut up = up_of(stand(&pos), true);
+    if up.is_none() && motion.frames > 0 {
+        let step = (motion.frames / 64).max(1);
+        let mut sum = Vec3::ZERO;
+        for f in (0..motion.frames).step_by(step) {
+            world_positions(skel, Some(motion.frame(f)), &mut pos);
+            sum += stand(&pos).normalize_or_zero();
+        }
+        up = up_of(sum, false);
+    }
+    let up = up.unwrap_or(Vec3::Y);
+    if motion.frames > 0 {
+        world_positions(skel, Some(motion.frame(0)), &mut pos);
+    } else {
+        world_positions(skel, None, &mut pos);
+    }
+    let body_length = path_length(skel, &pos, j(Point::Head), j(Point::LeftAnkle));
+    if !(body_length > 1e-6) || !body_length.is_finite() {
+        return Err(PoseError::Degenerate {
+            length: body_length,
+        });
+    }
+    Ok(RigMap {
+        joints,
+        up_to_y: Quat::from_rotation_arc(up, Vec3::Y),
+        up,
+        body_length,
+    })
+}
+
+/// Posture vectors of a whole take: `frames × DIM` floats, row-major.
+pub fn posture_vectors(motion: &Motion) -> Result<Vec<f32>, PoseError> {
+    let rig = map_rig(motion)?;
+    if let Some(i) = motion.data.iter().position(|v| !v.is_finite()) {
+        return Err(PoseError::NotFinite {
+            frame: i / motion.skeleton.channels.max(1),
+            value: motion.data[i],
+        });
+    }
+    let mut out = vec![0.0f32; motion.frames * DIM];
+    out.par_chunks_mut(DIM * 64)
+        .enumerate()
+        .for_each(|(chunk, rows)| {
+            let mut pos = Vec::new();
+            for (k, row) in rows.chunks_exact_mut(DIM).enumerate() {
+                let f = chunk * 64 + k;
+                world_positions(&motion.skeleton, Some(motion.frame(f)), &mut pos);
+                posture_of(&rig, &pos, row);
+            }
+        });
+    Ok(out)
+}
+
+/// Writes the posture vector of one frame's world joint positions into `row`.
+pub fn posture_of(rig: &RigMap, pos: &[Vec3], row: &mut [f32]) {
+    let p = |pt: Point| rig.up_to_y * (pos[rig.joints[pt.index()]] - pos[rig.joints[0]]);
+    let mut lr = p(Point::LeftHip) - p(Point::RightHip);
+    if lr.x.hypot(lr.z) < 1e-3 * rig.body_length {
+        // Hips straight above each other (lying on the side): the shoulders tell the heading.
+        lr = p(Point::LeftShoulder) - p(Point::RightShoulder);
+    }
+    let theta = lr.z.atan2(lr.x);
+    let facing = Quat::from_rotation_y(theta);
+    let scale = 1.0 / rig.body_length;
+    for (k, &pt) in POINTS[1..].iter().enumerate() {
+        let v = facing * p(pt) * scale;
+        row[3 * k..3 * k + 3].copy_from_slice(&v.to_array());
+    }
+}
+
+/// The canonical points of a posture vector as positions (pelvis at the origin), for drawing.
+pub fn points_of(vector: &[f32]) -> [Vec3; POINTS.len()] {
+    let mut pts = [Vec3::ZERO; POINTS.len()];
+    for (k, pt) in pts[1..].iter_mut().enumerate() {
+        *pt = Vec3::new(vector[3 * k], vector[3 * k + 1], vector[3 * k + 2]);
+    }
+    pts
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bvh;
+
+    const TINY: &str = "HIERARCHY\nROOT Hips\n{\n OFFSET 0 0 0\n CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n JOINT Chest\n {\n  OFFSET 0 10 0\n  CHANNELS 3 Zrotation Xrotation Yrotation\n  End Site\n  {\n   OFFSET 0 5 0\n  }\n }\n}\nMOTION\nFrames: 2\nFrame Time: 0.1\n0 0 0 0 0 0 0 0 0\n1 2 3 90 0 0 0 0 0\n";
+
+    #[test]
+    fn forward_kinematics_applies_channels_in_order() {
+        let m = bvh::parse(TINY.as_bytes()).unwrap();
+        let mut pos = Vec::new();
+        world_positions(&m.skeleton, Some(m.frame(0)), &mut pos);
+        assert!((pos[1] - Vec3::new(0.0, 10.0, 0.0)).length() < 1e-5);
+        world_positions(&m.skeleton, Some(m.frame(1)), &mut pos);
+        // 90° about Z turns the +Y bone to −X; the root moved to (1, 2, 3).
+        assert!((pos[0] - Vec3::new(1.0, 2.0, 3.0)).length() < 1e-5);
+        assert!((pos[1] - Vec3::new(-9.0, 2.0, 3.0)).length() < 1e-4, "{:?}", pos[1]);
+    }
+
+    #[test]
+    fn unmapped_rig_names_the_missing_points() {
+        let m = bvh::parse(TINY.as_bytes()).unwrap();
+        let e = map_rig(&m).unwrap_err();
+        let PoseError::Unmapped { missing } = &e else {
+            panic!("{e}")
+        };
+        assert!(missing.contains(&"left elbow") && missing.contains(&"head"));
+        assert!(!missing.contains(&"pelvis") && !missing.contains(&"chest"));
+        assert!(e.to_string().contains("left knee"));
+    }
+
+    #[test]
+    fn aliases_cover_the_common_naming_schemes() {
+        for (name, want) in [
+            ("UpperArm_L", Point::LeftShoulder),
+            ("LeftArm", Point::LeftShoulder),
+            ("mixamorig:LeftArm", Point::LeftShoulder),
+            ("upperarm_r", Point::RightShoulder),
+            ("LeftUpLeg", Point::LeftHip),
+            ("LeftHip", Point::LeftHip),
+            ("thigh_l", Point::LeftHip),
+            ("Toes_R", Point::RightToe),
+            ("mixamorig:RightToeBase", Point::RightToe),
+        ] {
+            let n = normalise(name);
+            let (bases, side) = want.aliases();
+            assert!(
+                bases.iter().any(|b| candidates(b, side).contains(&n)),
+                "{name}"
+            );
+        }
+    }
+}

@@ -1,0 +1,817 @@
+//! BVH takes: parsing the HIERARCHY and MOTION sections into a [`Motion`], and cutting a
+//! segment out of a take byte for byte.
+//!
+//! Accepted dialects: any number of position/rotation channels per joint in any order,
+//! `End Site`, tabs or spaces, LF or CRLF, numbers with exponents. Every error carries the
+//! line and what was expected; no input makes the parser panic (it is fuzzed).
+
+use glam::Vec3;
+use std::path::Path;
+
+/// Nesting deeper than this is refused (no real rig comes close).
+pub const MAX_DEPTH: usize = 256;
+/// Joints beyond this are refused.
+pub const MAX_JOINTS: usize = 2048;
+
+/// One channel of a joint, in the order the file lists them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Channel {
+    Xposition,
+    Yposition,
+    Zposition,
+    Xrotation,
+    Yrotation,
+    Zrotation,
+}
+
+impl Channel {
+    fn from_name(name: &str) -> Option<Channel> {
+        // Exporters disagree on case ("Xrotation", "XRotation", "xrotation").
+        Some(match name.to_ascii_lowercase().as_str() {
+            "xposition" => Channel::Xposition,
+            "yposition" => Channel::Yposition,
+            "zposition" => Channel::Zposition,
+            "xrotation" => Channel::Xrotation,
+            "yrotation" => Channel::Yrotation,
+            "zrotation" => Channel::Zrotation,
+            _ => return None,
+        })
+    }
+
+    /// The axis index (0 = X, 1 = Y, 2 = Z).
+    pub fn axis(self) -> usize {
+        match self {
+            Channel::Xposition | Channel::Xrotation => 0,
+            Channel::Yposition | Channel::Yrotation => 1,
+            Channel::Zposition | Channel::Zrotation => 2,
+        }
+    }
+
+    /// True for the rotation channels.
+    pub fn is_rotation(self) -> bool {
+        matches!(
+            self,
+            Channel::Xrotation | Channel::Yrotation | Channel::Zrotation
+        )
+    }
+}
+
+/// One joint of the hierarchy. Joints are stored parents first (file order).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Joint {
+    pub name: String,
+    pub parent: Option<usize>,
+    pub offset: Vec3,
+    pub channels: Vec<Channel>,
+    /// Index of this joint's first channel within a frame.
+    pub first_channel: usize,
+    /// Offset of the joint's `End Site`, if it has one.
+    pub end_site: Option<Vec3>,
+}
+
+/// The HIERARCHY section.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Skeleton {
+    pub joints: Vec<Joint>,
+    /// Channels per frame (sum over joints).
+    pub channels: usize,
+}
+
+impl Skeleton {
+    /// Index of the joint called `name`.
+    pub fn find(&self, name: &str) -> Option<usize> {
+        self.joints.iter().position(|j| j.name == name)
+    }
+}
+
+/// A parsed take: hierarchy plus `frames × channels` values (row-major, as in the file).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Motion {
+    pub skeleton: Skeleton,
+    pub frame_time: f32,
+    pub frames: usize,
+    pub data: Vec<f32>,
+}
+
+impl Motion {
+    /// The channel values of frame `i`.
+    pub fn frame(&self, i: usize) -> &[f32] {
+        let c = self.skeleton.channels;
+        &self.data[i * c..(i + 1) * c]
+    }
+}
+
+/// A parse error: where (file, line) and what was wrong.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{file}:{line}: {message}")]
+pub struct BvhError {
+    /// The file as given by the caller (`<input>` for bytes without a name).
+    pub file: String,
+    /// 1-based line number (0 when the error is about the whole file).
+    pub line: usize,
+    pub message: String,
+}
+
+impl BvhError {
+    fn new(line: usize, message: impl Into<String>) -> BvhError {
+        BvhError {
+            file: "<input>".into(),
+            line,
+            message: message.into(),
+        }
+    }
+
+    /// The same error attributed to `file`.
+    pub fn in_file(mut self, file: impl Into<String>) -> BvhError {
+        self.file = file.into();
+        self
+    }
+}
+
+/// Reads and parses a BVH file; errors name the file.
+pub fn parse_file(path: &Path) -> Result<Motion, BvhError> {
+    let name = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|e| BvhError::new(0, e.to_string()).in_file(&name))?;
+    parse(&bytes).map_err(|e| e.in_file(name))
+}
+
+/// Parses a whole BVH text.
+pub fn parse(bytes: &[u8]) -> Result<Motion, BvhError> {
+    let mut cur = Cursor::new(bytes);
+    let header = parse_header(&mut cur)?;
+    let data = parse_frames(&mut cur, header.skeleton.channels, header.frames)?;
+    Ok(Motion {
+        skeleton: header.skeleton,
+        frame_time: header.frame_time,
+        frames: header.frames,
+        data,
+    })
+}
+
+/// Parses only the HIERARCHY and the MOTION header (frame count and time).
+pub fn parse_header_only(bytes: &[u8]) -> Result<(Skeleton, usize, f32), BvhError> {
+    let mut cur = Cursor::new(bytes);
+    let h = parse_header(&mut cur)?;
+    Ok((h.skeleton, h.frames, h.frame_time))
+}
+
+/// Cuts frames `start..=end` out of a take: the same HIERARCHY, the frame lines copied byte
+/// for byte, and `Frames:` set to the new count.
+pub fn cut(bytes: &[u8], start: usize, end: usize) -> Result<Vec<u8>, BvhError> {
+    let mut cur = Cursor::new(bytes);
+    let header = parse_header(&mut cur)?;
+    if start > end || end >= header.frames {
+        return Err(BvhError::new(
+            0,
+            format!(
+                "segment {start}..={end} is outside the take's frames 0..={}",
+                header.frames.saturating_sub(1)
+            ),
+        ));
+    }
+    let mut out = Vec::with_capacity(header.frames_value.0 + 64);
+    out.extend_from_slice(&bytes[..header.frames_value.0]);
+    out.extend_from_slice((end - start + 1).to_string().as_bytes());
+    out.extend_from_slice(&bytes[header.frames_value.1..cur.pos]);
+    let mut frame = 0;
+    while frame <= end {
+        let line_start = cur.pos;
+        let Some(line) = cur.next_line() else {
+            return Err(BvhError::new(
+                cur.line,
+                format!("expected frame {frame} of {}, found end of file", header.frames),
+            ));
+        };
+        if is_blank(line) {
+            continue;
+        }
+        if frame >= start {
+            out.extend_from_slice(&bytes[line_start..cur.pos]);
+        }
+        frame += 1;
+    }
+    if !out.ends_with(b"\n") {
+        out.push(b'\n');
+    }
+    Ok(out)
+}
+
+struct Header {
+    skeleton: Skeleton,
+    frames: usize,
+    frame_time: f32,
+    /// Byte range of the number after `Frames:`.
+    frames_value: (usize, usize),
+}
+
+/// A position in the input with line tracking. Tokens never span lines.
+struct Cursor<'a> {
+    bytes: &'a [u8],
+    pos: usize,
+    line: usize,
+}
+
+impl<'a> Cursor<'a> {
+    fn new(bytes: &'a [u8]) -> Cursor<'a> {
+        // A UTF-8 byte order mark is allowed before HIERARCHY.
+        let pos = if bytes.starts_with(&[0xEF, 0xBB, 0xBF]) {
+            3
+        } else {
+            0
+        };
+        Cursor {
+            bytes,
+            pos,
+            line: 1,
+        }
+    }
+
+    /// Skips whitespace including newlines.
+    fn skip_ws(&mut self) {
+        while let Some(&b) = self.bytes.get(self.pos) {
+            match b {
+                b'\n' => self.line += 1,
+                b' ' | b'\t' | b'\r' | b'\x0c' | b'\x0b' => {}
+                _ => break,
+            }
+            self.pos += 1;
+        }
+    }
+
+    /// The next whitespace-separated token with its byte range, or None at end of input.
+    fn token(&mut self) -> Option<(&'a [u8], usize)> {
+        self.skip_ws();
+        let start = self.pos;
+        while let Some(&b) = self.bytes.get(self.pos) {
+            if b.is_ascii_whitespace() {
+                break;
+            }
+            self.pos += 1;
+        }
+        (self.pos > start).then(|| (&self.bytes[start..self.pos], start))
+    }
+
+    /// The rest of the current line (trimmed), consuming its terminator.
+    fn rest_of_line(&mut self) -> &'a [u8] {
+        let start = self.pos;
+        while let Some(&b) = self.bytes.get(self.pos) {
+            if b == b'\n' {
+                break;
+            }
+            self.pos += 1;
+        }
+        let line = trim(&self.bytes[start..self.pos]);
+        if self.pos < self.bytes.len() {
+            self.pos += 1;
+            self.line += 1;
+        }
+        line
+    }
+
+    /// The next raw line (without terminator) or None at end of input.
+    fn next_line(&mut self) -> Option<&'a [u8]> {
+        if self.pos >= self.bytes.len() {
+            return None;
+        }
+        let start = self.pos;
+        let len = self.bytes[start..]
+            .iter()
+            .position(|&b| b == b'\n')
+            .unwrap_or(self.bytes.len() - start);
+        self.pos = start + len;
+        if self.pos < self.bytes.len() {
+            self.pos += 1;
+        }
+        self.line += 1;
+        Some(&self.bytes[start..start + len])
+    }
+
+    fn expect_token(&mut self, what: &str) -> Result<(&'a [u8], usize), BvhError> {
+        let line = self.line;
+        self.token().ok_or_else(|| {
+            BvhError::new(line, format!("expected {what}, found end of file"))
+        })
+    }
+
+    fn expect_keyword(&mut self, keyword: &str) -> Result<(), BvhError> {
+        let (tok, _) = self.expect_token(&format!("`{keyword}`"))?;
+        if tok == keyword.as_bytes() {
+            Ok(())
+        } else {
+            Err(self.unexpected(&format!("`{keyword}`"), tok))
+        }
+    }
+
+    fn expect_number(&mut self, what: &str) -> Result<f32, BvhError> {
+        let (tok, _) = self.expect_token(what)?;
+        parse_number(tok).ok_or_else(|| self.unexpected(what, tok))
+    }
+
+    fn unexpected(&self, expected: &str, found: &[u8]) -> BvhError {
+        BvhError::new(
+            self.line,
+            format!("expected {expected}, found `{}`", shown(found)),
+        )
+    }
+}
+
+fn is_blank(line: &[u8]) -> bool {
+    line.iter().all(|b| b.is_ascii_whitespace())
+}
+
+fn trim(s: &[u8]) -> &[u8] {
+    let start = s
+        .iter()
+        .position(|b| !b.is_ascii_whitespace())
+        .unwrap_or(s.len());
+    let end = s
+        .iter()
+        .rposition(|b| !b.is_ascii_whitespace())
+        .map_or(start, |e| e + 1);
+    &s[start..end]
+}
+
+/// A token as text for an error message, shortened and with odd bytes escaped.
+fn shown(tok: &[u8]) -> String {
+    let s: String = String::from_utf8_lossy(&tok[..tok.len().min(40)])
+        .chars()
+        .flat_map(char::escape_debug)
+        .collect();
+    if tok.len() > 40 { format!("{s}…") } else { s }
+}
+
+fn parse_header(cur: &mut Cursor) -> Result<Header, BvhError> {
+    cur.expect_keyword("HIERARCHY")?;
+    let (tok, _) = cur.expect_token("`ROOT`")?;
+    if tok != b"ROOT" {
+        return Err(cur.unexpected("`ROOT`", tok));
+    }
+    let skeleton = parse_hierarchy(cur)?;
+    let (tok, _) = cur.expect_token("`MOTION`")?;
+    match tok {
+        b"MOTION" => {}
+        b"ROOT" => {
+            return Err(BvhError::new(
+                cur.line,
+                "a second ROOT: files with several skeletons are not supported",
+            ));
+        }
+        _ => return Err(cur.unexpected("`MOTION`", tok)),
+    }
+    cur.expect_keyword("Frames:")?;
+    let (tok, tok_start) = cur.expect_token("the frame count")?;
+    let frames = std::str::from_utf8(tok)
+        .ok()
+        .and_then(|s| s.parse::<usize>().ok())
+        .ok_or_else(|| cur.unexpected("a frame count after `Frames:`", tok))?;
+    let frames_value = (tok_start, tok_start + tok.len());
+    cur.expect_keyword("Frame")?;
+    cur.expect_keyword("Time:")?;
+    let frame_time = cur.expect_number("the frame time after `Frame Time:`")?;
+    if frame_time <= 0.0 {
+        return Err(BvhError::new(
+            cur.line,
+            format!("expected a positive frame time, found {frame_time}"),
+        ));
+    }
+    // The frame lines start on the next line.
+    let rest = cur.rest_of_line();
+    if !rest.is_empty() {
+        return Err(cur.unexpected("a line break after the frame time", rest));
+    }
+    Ok(Header {
+        skeleton,
+        frames,
+        frame_time,
+        frames_value,
+    })
+}
+
+/// Parses from just after `ROOT` to the closing brace of the root joint.
+fn parse_hierarchy(cur: &mut Cursor) -> Result<Skeleton, BvhError> {
+    let mut joints: Vec<Joint> = Vec::new();
+    let mut channels = 0usize;
+    // Stack of open blocks: Some(joint index) for a joint, None for an End Site.
+    let mut stack: Vec<Option<usize>> = Vec::new();
+    let mut name = joint_name(cur, "ROOT")?;
+    let mut end_site = false;
+    loop {
+        // Opening a block: `{ OFFSET x y z [CHANNELS n ...]`.
+        cur.expect_keyword("{")?;
+        if stack.len() >= MAX_DEPTH {
+            return Err(BvhError::new(
+                cur.line,
+                format!("hierarchy nested deeper than {MAX_DEPTH} levels"),
+            ));
+        }
+        cur.expect_keyword("OFFSET")?;
+        let offset = Vec3::new(
+            cur.expect_number("the OFFSET's x")?,
+            cur.expect_number("the OFFSET's y")?,
+            cur.expect_number("the OFFSET's z")?,
+        );
+        let parent = stack.last().copied().flatten();
+        if end_site {
+            let Some(p) = parent else {
+                return Err(BvhError::new(cur.line, "End Site outside a joint"));
+            };
+            joints[p].end_site = Some(offset);
+            stack.push(None);
+        } else {
+            if joints.len() >= MAX_JOINTS {
+                return Err(BvhError::new(
+                    cur.line,
+                    format!("more than {MAX_JOINTS} joints"),
+                ));
+            }
+            let chans = parse_channels(cur, &name)?;
+            joints.push(Joint {
+                name: std::mem::take(&mut name),
+                parent,
+                offset,
+                first_channel: channels,
+                channels: chans,
+                end_site: None,
+            });
+            channels += joints.last().map_or(0, |j| j.channels.len());
+            stack.push(Some(joints.len() - 1));
+        }
+        // Inside a block: children or the closing brace.
+        loop {
+            let (tok, _) = cur.expect_token("`JOINT`, `End Site` or `}`")?;
+            match tok {
+                b"}" => {
+                    stack.pop();
+                    if stack.is_empty() {
+                        return Ok(Skeleton { joints, channels });
+                    }
+                }
+                b"JOINT" if stack.last().is_some_and(Option::is_some) => {
+                    name = joint_name(cur, "JOINT")?;
+                    end_site = false;
+                    break;
+                }
+                b"End" if stack.last().is_some_and(Option::is_some) => {
+                    cur.expect_keyword("Site")?;
+                    end_site = true;
+                    break;
+                }
+                _ => return Err(cur.unexpected("`JOINT`, `End Site` or `}`", tok)),
+            }
+        }
+    }
+}
+
+fn joint_name(cur: &mut Cursor, keyword: &str) -> Result<String, BvhError> {
+    let line = cur.line;
+    let name = cur.rest_of_line();
+    if name.is_empty() || name == b"{" {
+        return Err(BvhError::new(line, format!("expected a name after {keyword}")));
+    }
+    String::from_utf8(name.to_vec())
+        .map_err(|_| BvhError::new(line, format!("the {keyword} name is not UTF-8")))
+}
+
+fn parse_channels(cur: &mut Cursor, joint: &str) -> Result<Vec<Channel>, BvhError> {
+    let save = (cur.pos, cur.line);
+    let (tok, _) = cur.expect_token("`CHANNELS` or `JOINT`")?;
+    if tok != b"CHANNELS" {
+        // A joint without channels is legal (it never moves relative to its parent).
+        (cur.pos, cur.line) = save;
+        return Ok(Vec::new());
+    }
+    let (tok, _) = cur.expect_token("the channel count")?;
+    let n = std::str::from_utf8(tok)
+        .ok()
+        .and_then(|s| s.parse::<usize>().ok())
+        .filter(|&n| n <= 6)
+        .ok_or_else(|| cur.unexpected(&format!("a channel count 0..=6 for joint {joint}"), tok))?;
+    let mut chans = Vec::with_capacity(n);
+    for _ in 0..n {
+        let (tok, _) = cur.expect_token("a channel name")?;
+        let ch = std::str::from_utf8(tok)
+            .ok()
+            .and_then(Channel::from_name)
+            .ok_or_else(|| {
+                cur.unexpected(
+                    &format!("a channel name (Xposition .. Zrotation) for joint {joint}"),
+                    tok,
+                )
+            })?;
+        if chans.contains(&ch) {
+            return Err(BvhError::new(
+                cur.line,
+                format!("joint {joint} lists channel {ch:?} twice"),
+            ));
+        }
+        chans.push(ch);
+    }
+    Ok(chans)
+}
+
+fn parse_frames(cur: &mut Cursor, channels: usize, frames: usize) -> Result<Vec<f32>, BvhError> {
+    // The declared count may lie: never reserve more than the remaining bytes can hold.
+    let remaining = cur.bytes.len() - cur.pos;
+    let plausible = if channels == 0 {
+        frames
+    } else {
+        remaining / (2 * channels) + 1
+    };
+    let mut data = Vec::with_capacity(frames.min(plausible).saturating_mul(channels));
+    let mut frame = 0;
+    while frame < frames {
+        let line_no = cur.line;
+        let Some(line) = cur.next_line() else {
+            return Err(BvhError::new(
+                line_no,
+                format!("expected {frames} frames (from `Frames:`), found only {frame}"),
+            ));
+        };
+        if is_blank(line) {
+            continue;
+        }
+        let before = data.len();
+        parse_frame_line(line, &mut data).map_err(|col| {
+            BvhError::new(
+                line_no,
+                format!(
+                    "frame {frame}: expected a number, found `{}`",
+                    shown(token_at(line, col))
+                ),
+            )
+        })?;
+        let got = data.len() - before;
+        if got != channels {
+            return Err(BvhError::new(
+                line_no,
+                format!("frame {frame}: expected {channels} values, found {got}"),
+            ));
+        }
+        frame += 1;
+    }
+    while let Some(line) = cur.next_line() {
+        if !is_blank(line) {
+            return Err(BvhError::new(
+                cur.line - 1,
+                format!("more frame lines than the {frames} that `Frames:` declares"),
+            ));
+        }
+    }
+    Ok(data)
+}
+
+fn token_at(line: &[u8], col: usize) -> &[u8] {
+    let rest = &line[col.min(line.len())..];
+    let end = rest
+        .iter()
+        .position(|b| b.is_ascii_whitespace())
+        .unwrap_or(rest.len());
+    &rest[..end]
+}
+
+/// Appends the numbers of one frame line; on a bad number returns its column.
+fn parse_frame_line(line: &[u8], out: &mut Vec<f32>) -> Result<(), usize> {
+    let mut i = 0;
+    let n = line.len();
+    loop {
+        while i < n && matches!(line[i], b' ' | b'\t' | b'\r' | b',') {
+            i += 1;
+        }
+        if i >= n {
+            return Ok(());
+        }
+        let start = i;
+        match fast_number(line, &mut i) {
+            Some(v) => out.push(v),
+            None => return Err(start),
+        }
+    }
+}
+
+const POW10: [f64; 23] = [
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
+    1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
+];
+
+/// Parses a decimal number starting at `*i`, advancing `*i` past it. The fast path is exact
+/// for up to 15 significant digits and exponents within ±22 (all real BVH data); anything else
+/// goes through the standard library. Non-finite values are refused.
+fn fast_number(s: &[u8], i: &mut usize) -> Option<f32> {
+    let start = *i;
+    let n = s.len();
+    let mut j = start;
+    let neg = match s.get(j) {
+        Some(b'-') => {
+            j += 1;
+            true
+        }
+        Some(b'+') => {
+            j += 1;
+            false
+        }
+        _ => false,
+    };
+    let mut mant: u64 = 0;
+    let mut digits = 0u32;
+    let mut exp10: i32 = 0;
+    let mut any = false;
+    while j < n && s[j].is_ascii_digit() {
+        if digits < 19 {
+            mant = mant * 10 + (s[j] - b'0') as u64;
+            if mant != 0 {
+                digits += 1;
+            }
+        } else {
+            exp10 += 1;
+        }
+        any = true;
+        j += 1;
+    }
+    if j < n && s[j] == b'.' {
+        j += 1;
+        while j < n && s[j].is_ascii_digit() {
+            if digits < 19 {
+                mant = mant * 10 + (s[j] - b'0') as u64;
+                if mant != 0 {
+                    digits += 1;
+                }
+                exp10 -= 1;
+            }
+            any = true;
+            j += 1;
+        }
+    }
+    if !any {
+        return None;
+    }
+    if j < n && (s[j] == b'e' || s[j] == b'E') {
+        j += 1;
+        let eneg = match s.get(j) {
+            Some(b'-') => {
+                j += 1;
+                true
+            }
+            Some(b'+') => {
+                j += 1;
+                false
+            }
+            _ => false,
+        };
+        let mut e: i32 = 0;
+        let mut edigits = false;
+        while j < n && s[j].is_ascii_digit() {
+            e = e.saturating_mul(10).saturating_add((s[j] - b'0') as i32);
+            edigits = true;
+            j += 1;
+        }
+        if !edigits {
+            return None;
+        }
+        exp10 = exp10.saturating_add(if eneg { -e } else { e });
+    }
+    if j < n && !matches!(s[j], b' ' | b'\t' | b'\r' | b'\n' | b',') {
+        return None;
+    }
+    *i = j;
+    let v = if digits <= 15 && exp10.unsigned_abs() <= 22 {
+        let m = mant as f64;
+        if exp10 >= 0 {
+            m * POW10[exp10 as usize]
+        } else {
+            m / POW10[(-exp10) as usize]
+        }
+    } else {
+        let text = std::str::from_utf8(&s[start..j]).ok()?;
+        text.trim_start_matches(['+', '-']).parse::<f64>().ok()?
+    };
+    let v = if neg { -v } else { v } as f32;
+    v.is_finite().then_some(v)
+}
+
+/// Parses a single number token (header fields).
+fn parse_number(tok: &[u8]) -> Option<f32> {
+    let mut i = 0;
+    let v = fast_number(tok, &mut i)?;
+    (i == tok.len()).then_some(v)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SMALL: &str = "HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 0\n  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n  JOINT Chest\n  {\n    OFFSET 0 10 0\n    CHANNELS 3 Zrotation Yrotation Xrotation\n    End Site\n    {\n      OFFSET 0 5 0\n    }\n  }\n}\nMOTION\nFrames: 2\nFrame Time: 0.0333333\n1 2 3 4 5 6 7 8 9\n-1 -2.5e1 3E-2 0 0 0 1.5 +2 .5\n";
+
+    #[test]
+    fn parses_a_small_take() {
+        let m = parse(SMALL.as_bytes()).unwrap();
+        assert_eq!(m.frames, 2);
+        assert_eq!(m.skeleton.channels, 9);
+        assert_eq!(m.skeleton.joints.len(), 2);
+        assert_eq!(m.skeleton.joints[1].parent, Some(0));
+        assert_eq!(m.skeleton.joints[1].first_channel, 6);
+        assert_eq!(m.skeleton.joints[1].end_site, Some(Vec3::new(0.0, 5.0, 0.0)));
+        assert_eq!(
+            m.skeleton.joints[1].channels,
+            vec![Channel::Zrotation, Channel::Yrotation, Channel::Xrotation]
+        );
+        assert_eq!(m.frame(1), &[-1.0, -25.0, 0.03, 0.0, 0.0, 0.0, 1.5, 2.0, 0.5]);
+        assert!((m.frame_time - 0.0333333).abs() < 1e-9);
+    }
+
+    #[test]
+    fn crlf_and_tabs_parse_the_same() {
+        let crlf = SMALL.replace('\n', "\r\n").replace("  ", "\t");
+        assert_eq!(parse(crlf.as_bytes()).unwrap(), parse(SMALL.as_bytes()).unwrap());
+    }
+
+    #[test]
+    fn errors_name_line_and_expectation() {
+        let bad = SMALL.replace("OFFSET 0 10 0", "OFFSET 0 ten 0");
+        let e = parse(bad.as_bytes()).unwrap_err();
+        assert_eq!(e.line, 8);
+        assert!(e.message.contains("OFFSET's y") && e.message.contains("`ten`"), "{e}");
+
+        let short = SMALL.replace("7 8 9\n", "7 8\n");
+        let e = parse(short.as_bytes()).unwrap_err();
+        assert_eq!(e.line, 19);
+        assert!(e.message.contains("expected 9 values, found 8"), "{e}");
+
+        let truncated = &SMALL[..SMALL.len() - 20];
+        let e = parse(truncated.as_bytes()).unwrap_err();
+        assert!(e.message.contains("expected 9 values") || e.message.contains("found only"), "{e}");
+
+        let lying = SMALL.replace("Frames: 2", "Frames: 99999999999");
+        let e = parse(lying.as_bytes()).unwrap_err();
+        assert!(e.message.contains("found only 2"), "{e}");
+
+        let e = parse_file(Path::new("/nonexistent/x.bvh")).unwrap_err();
+        assert!(e.to_string().starts_with("/nonexistent/x.bvh:"), "{e}");
+        let nan = SMALL.replace("7 8 9", "7 nan 9");
+        assert!(parse(nan.as_bytes()).unwrap_err().message.contains("`nan`"));
+        let huge = SMALL.replace("7 8 9", "7 1e39 9");
+        assert!(parse(huge.as_bytes()).is_err());
+    }
+
+    #[test]
+    fn extra_frames_are_refused_and_blank_lines_ignored() {
+        let extra = format!("{SMALL}1 2 3 4 5 6 7 8 9\n");
+        assert!(parse(extra.as_bytes()).unwrap_err().message.contains("more frame lines"));
+        let blank = format!("{SMALL}\n\n  \n");
+        assert_eq!(parse(blank.as_bytes()).unwrap().frames, 2);
+    }
+
+    #[test]
+    fn numbers_match_the_standard_library() {
+        for s in [
+            "0", "-0", "1", "93.523", "-9.02016", "1.87007e-05", "5.1072e-06", "-4.3199e-07",
+            "123456789.123", "0.000322201", "1e10", "1E+3", "12345678901234567890", "3.4e38",
+            "0.1", "-0.53398", "88.9893",
+        ] {
+            let want: f32 = s.parse().unwrap();
+            let got = parse_number(s.as_bytes()).unwrap();
+            assert!(
+                (got - want).abs() <= want.abs() * 2e-7,
+                "{s}: {got} vs {want}"
+            );
+        }
+        for s in ["", "-", ".", "e5", "1e", "1.2.3", "inf", "NaN", "0x10", "1e99"] {
+            assert!(parse_number(s.as_bytes()).is_none(), "{s}");
+        }
+    }
+
+    #[test]
+    fn cut_copies_frame_lines_byte_for_byte() {
+        let text = SMALL.replace("Frames: 2", "Frames: 3") + "9 8 7 6 5 4 3 2 1\n";
+        let cut_bytes = cut(text.as_bytes(), 1, 2).unwrap();
+        let s = String::from_utf8(cut_bytes.clone()).unwrap();
+        assert!(s.contains("Frames: 2\n"));
+        assert!(s.ends_with("-1 -2.5e1 3E-2 0 0 0 1.5 +2 .5\n9 8 7 6 5 4 3 2 1\n"));
+        let full = parse(text.as_bytes()).unwrap();
+        let part = parse(&cut_bytes).unwrap();
+        assert_eq!(part.skeleton, full.skeleton);
+        assert_eq!(part.data, full.data[9..]);
+        assert!(cut(text.as_bytes(), 2, 3).is_err());
+        assert!(cut(text.as_bytes(), 2, 1).is_err());
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(2000))]
+        #[test]
+        fn never_panics_on_bytes(bytes in proptest::collection::vec(proptest::num::u8::ANY, 0..400)) {
+            let _ = parse(&bytes);
+            let _ = cut(&bytes, 0, 1);
+        }
+
+        #[test]
+        fn never_panics_on_mutated_takes(pos in 0usize..400, len in 0usize..30, fill in proptest::num::u8::ANY) {
+            let mut bytes = SMALL.as_bytes().to_vec();
+            let p = pos.min(bytes.len());
+            let e = (p + len).min(bytes.len());
+            for b in &mut bytes[p..e] { *b = fill; }
+            let _ = parse(&bytes);
+            let _ = cut(&bytes, 0, 1);
+            bytes.truncate(p);
+            let _ = parse(&bytes);
+        }
+    }
+}

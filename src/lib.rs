@@ -10,7 +10,10 @@ pub fn shared_takes_dir() -> Option<PathBuf> {
     if dir.is_dir() {
         Some(dir)
     } else if std::env::var("CI").is_ok_and(|v| v == "true") {
-        panic!("CI=true but the shared data is missing at {}", dir.display());
+        panic!(
+            "CI=true but the shared data is missing at {}",
+            dir.display()
+        );
     } else {
         None
     }
@@ -26,4 +29,141 @@ pub fn shared_takes() -> Option<Vec<PathBuf>> {
         .collect();
     files.sort();
     Some(files)
+}
+
+/// A binary of the workspace, built next to the test executables (`target/<profile>/NAME`).
+/// `cargo test --workspace` builds `motionmapd` and `motionmap` first, because the daemon
+/// and client packages have integration tests of their own.
+pub fn workspace_bin(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().expect("current exe");
+    let dir = exe.parent().and_then(|d| d.parent()).expect("target dir");
+    let bin = dir.join(name);
+    assert!(
+        bin.exists(),
+        "{} is missing: build it with `cargo build --workspace` (cargo test --workspace does)",
+        bin.display()
+    );
+    bin
+}
+
+/// A fresh empty folder under the system temp dir.
+pub fn temp_dir(name: &str) -> PathBuf {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    static N: AtomicUsize = AtomicUsize::new(0);
+    let dir = std::env::temp_dir().join(format!(
+        "motionmap-{name}-{}-{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::Relaxed)
+    ));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("create temp dir");
+    dir
+}
+
+/// A running `motionmapd` on an ephemeral port; killed when dropped.
+pub struct Daemon {
+    child: std::process::Child,
+    /// `http://127.0.0.1:PORT` of the gRPC service.
+    pub url: String,
+    /// Where the daemon's log goes.
+    pub log: PathBuf,
+}
+
+impl Daemon {
+    /// Starts the daemon on `archive` with database `db` (plus extra flags) and waits until
+    /// it reports its bound address.
+    pub fn start(archive: &std::path::Path, db: &std::path::Path, extra: &[&str]) -> Daemon {
+        use std::io::BufRead;
+        let log = db.with_extension(format!(
+            "log.{}",
+            std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .unwrap()
+                .as_nanos()
+        ));
+        let mut child = std::process::Command::new(workspace_bin("motionmapd"))
+            .arg("--archive")
+            .arg(archive)
+            .arg("--db")
+            .arg(db)
+            .args([
+                "--listen",
+                "127.0.0.1:0",
+                "--http",
+                "127.0.0.1:0",
+                "--settle-ms",
+                "150",
+            ])
+            .args(extra)
+            .env("MOTIONMAP_LOG", "info")
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::fs::File::create(&log).expect("log file"))
+            .spawn()
+            .expect("start motionmapd");
+        let stdout = child.stdout.take().unwrap();
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            for line in std::io::BufReader::new(stdout)
+                .lines()
+                .map_while(Result::ok)
+            {
+                if let Some(rest) = line.strip_prefix("motionmapd listening ") {
+                    let _ = tx.send(rest.to_string());
+                }
+            }
+        });
+        let line = rx
+            .recv_timeout(std::time::Duration::from_secs(60))
+            .unwrap_or_else(|_| {
+                panic!(
+                    "motionmapd did not start; log:\n{}",
+                    std::fs::read_to_string(&log).unwrap_or_default()
+                )
+            });
+        let grpc = line
+            .split_whitespace()
+            .find_map(|w| w.strip_prefix("grpc="))
+            .expect("grpc address");
+        Daemon {
+            child,
+            url: format!("http://{grpc}"),
+            log,
+        }
+    }
+
+    /// The daemon's log so far.
+    pub fn log_text(&self) -> String {
+        std::fs::read_to_string(&self.log).unwrap_or_default()
+    }
+
+    /// kill -9.
+    pub fn kill9(mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+
+    /// SIGTERM, then waits for a clean exit; returns the exit status.
+    pub fn terminate(mut self) -> std::process::ExitStatus {
+        let _ = std::process::Command::new("kill")
+            .args(["-TERM", &self.child.id().to_string()])
+            .status();
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
+        loop {
+            if let Some(status) = self.child.try_wait().expect("wait") {
+                return status;
+            }
+            assert!(
+                std::time::Instant::now() < deadline,
+                "motionmapd ignored SIGTERM"
+            );
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+    }
+}
+
+impl Drop for Daemon {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
 }

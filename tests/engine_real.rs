@@ -51,7 +51,10 @@ fn every_shared_take_parses_with_its_declared_frame_count() {
             .parse()
             .unwrap();
         assert_eq!(take.motion.frames, declared, "{}", take.name);
-        assert_eq!(take.motion.data.len(), declared * take.motion.skeleton.channels);
+        assert_eq!(
+            take.motion.data.len(),
+            declared * take.motion.skeleton.channels
+        );
         assert_eq!(take.motion.skeleton.channels, 22 * 6);
         total += declared;
     }
@@ -64,7 +67,11 @@ fn bandai_rig_maps_with_y_up_and_constant_bones() {
     for take in takes.iter().step_by(17) {
         let rig = pose::map_rig(&take.motion).unwrap();
         assert_eq!(rig.up, glam::Vec3::Y, "{}", take.name);
-        assert!(rig.body_length > 100.0 && rig.body_length < 200.0, "{}", rig.body_length);
+        assert!(
+            rig.body_length > 100.0 && rig.body_length < 200.0,
+            "{}",
+            rig.body_length
+        );
         let skel = &take.motion.skeleton;
         let mut first = Vec::new();
         let mut pos = Vec::new();
@@ -75,7 +82,12 @@ fn bandai_rig_maps_with_y_up_and_constant_bones() {
                 // The pelvis moves freely below the dummy `joint_Root`: not a bone.
                 if let Some(p) = joint.parent.filter(|&p| p != 0) {
                     let (a, b) = (first[j].distance(first[p]), pos[j].distance(pos[p]));
-                    assert!((a - b).abs() < 1e-3 * a.max(1.0), "{} {}: {a} vs {b}", take.name, joint.name);
+                    assert!(
+                        (a - b).abs() < 1e-3 * a.max(1.0),
+                        "{} {}: {a} vs {b}",
+                        take.name,
+                        joint.name
+                    );
                 }
             }
         }
@@ -88,10 +100,17 @@ fn posture_vectors_are_normalised() {
     for take in takes {
         for v in take.vectors.chunks_exact(pose::DIM) {
             let pts = pose::points_of(v);
-            let (lh, rh) = (pts[pose::Point::LeftHip.index()], pts[pose::Point::RightHip.index()]);
+            let (lh, rh) = (
+                pts[pose::Point::LeftHip.index()],
+                pts[pose::Point::RightHip.index()],
+            );
             // Facing-normalised: the hips' left-right axis lies along +X.
             let lr = lh - rh;
-            assert!(lr.x > 0.0 && lr.z.abs() < 1e-4 * lr.length().max(1e-3), "{}: {lr:?}", take.name);
+            assert!(
+                lr.x > 0.0 && lr.z.abs() < 1e-4 * lr.length().max(1e-3),
+                "{}: {lr:?}",
+                take.name
+            );
             // Height-normalised: everything within about a body length of the pelvis.
             assert!(pts.iter().all(|p| p.length() < 1.5), "{}", take.name);
         }
@@ -108,14 +127,21 @@ fn sample_selection_equals_the_brute_force_scan() {
         .collect();
     let eps = samples::eps_for_target(pose::DIM, &input, 436);
     let fast = samples::select(pose::DIM, eps, &input);
-    assert!(fast.len().abs_diff(436) <= 4, "{} samples at eps {eps}", fast.len());
+    assert!(
+        fast.len().abs_diff(436) <= 4,
+        "{} samples at eps {eps}",
+        fast.len()
+    );
     let mut kept: Vec<&[f32]> = Vec::new();
     let mut brute = Vec::new();
     for &(file, v) in &input {
         for (frame, x) in v.chunks_exact(pose::DIM).enumerate() {
             if kept.iter().all(|s| samples::dist2(x, s) > eps * eps) {
                 kept.push(x);
-                brute.push(samples::Source { file, frame: frame as u32 });
+                brute.push(samples::Source {
+                    file,
+                    frame: frame as u32,
+                });
             }
         }
     }

@@ -1,1 +1,965 @@
-//! TODO
+//! Best-matching units (the paper's equation 1): for a posture vector x, the node whose model
+//! vector is nearest in Euclidean distance.
+//!
+//! This is the hot path of indexing (every frame of every take), so [`BmuSearcher`] keeps the
+//! model vectors in a layout made for the vector units: nodes in blocks of [`LANES`], each
+//! block stored dimension-major, so that one pass over the dimensions scores a whole block
+//! of nodes for a few frames at once in registers. Squared distances are ranked through
+//! ‖m‖² − 2x·m (‖x‖² is the same for every node of a frame), after subtracting the mean of
+//! the model vectors from both sides, which keeps the cancellation in that formula small.
+//!
+//! Ties: of nodes with equal scores the smallest node id wins, everywhere in this module.
+//! Every score is computed by the same sequence of floating-point operations whatever the
+//! number of frames in a tile or of threads, so results are bit-for-bit reproducible.
+
+use rayon::prelude::*;
+
+use crate::som::Map;
+
+/// Nodes per block of the blocked layout (a multiple of every vector width in use).
+pub(crate) const LANES: usize = 32;
+
+/// Frames scored together by [`BmuSearcher::bmus`] (a register tile is `TILE × LANES`):
+/// 16 accumulators of the widest vector unit.
+#[cfg(target_feature = "avx512f")]
+const TILE: usize = 8;
+#[cfg(not(target_feature = "avx512f"))]
+const TILE: usize = 4;
+
+/// Blocks scored together for a single frame (8 independent accumulator chains). The
+/// portable version stays at 2: with more, LLVM vectorises across blocks with gathers.
+#[cfg(target_feature = "avx512f")]
+const SINGLE_BLOCKS: usize = 4;
+#[cfg(not(target_feature = "avx512f"))]
+const SINGLE_BLOCKS: usize = 2;
+
+/// Frames per rayon task in the parallel searches.
+const CHUNK: usize = 512;
+
+/// `a * b + c`, fused when the target has FMA, so that it stays fast without it.
+#[inline(always)]
+pub(crate) fn fmadd(a: f32, b: f32, c: f32) -> f32 {
+    #[cfg(target_feature = "fma")]
+    {
+        a.mul_add(b, c)
+    }
+    #[cfg(not(target_feature = "fma"))]
+    {
+        a * b + c
+    }
+}
+
+/// Model vectors in blocks of [`LANES`] nodes: component `d` of node `b * LANES + k` is at
+/// `data[(b * dim + d) * LANES + k]`. Padding nodes (ids ≥ `n_nodes`) are zero vectors with
+/// an infinite norm, so they never win.
+#[derive(Debug, Clone)]
+pub(crate) struct Blocked {
+    pub(crate) dim: usize,
+    pub(crate) n_nodes: usize,
+    pub(crate) n_blocks: usize,
+    pub(crate) data: Vec<f32>,
+    /// ‖m‖² per padded node (+∞ for padding): [`block_norms`] of `data`, except that the
+    /// online trainer updates them by formula between its once-per-epoch refreshes.
+    pub(crate) norms: Vec<f32>,
+}
+
+/// Running minimum of (score, node id) for one frame, block by block: the smallest block
+/// minimum so far and that block's scores.
+#[derive(Clone, Copy)]
+struct BlockMin {
+    best: f32,
+    block: usize,
+    scores: [f32; LANES],
+}
+
+impl BlockMin {
+    const NEW: BlockMin = BlockMin {
+        best: f32::INFINITY,
+        block: usize::MAX,
+        scores: [f32::INFINITY; LANES],
+    };
+
+    /// Offers the scores ‖m‖² − 2x·m of block `b`. Blocks must come in increasing order:
+    /// only a strictly smaller minimum replaces the kept block, so ties keep the first.
+    #[inline(always)]
+    fn offer(&mut self, b: usize, norms: &[f32; LANES], dots: &[f32; LANES]) {
+        let s: [f32; LANES] = std::array::from_fn(|k| norms[k] - 2.0 * dots[k]);
+        // A branch-free test first (NaN never compares below): most blocks cannot win.
+        let mut any = false;
+        for &v in &s {
+            any |= v < self.best;
+        }
+        if any {
+            self.best = block_min(&s);
+            self.block = b;
+            self.scores = s;
+        }
+    }
+
+    /// The lexicographic minimum of (score, id): the first node of the kept block with the
+    /// smallest score; node 0 when no score was comparable (e.g. a frame with NaN).
+    #[inline(always)]
+    fn finish(&self) -> u32 {
+        if self.block == usize::MAX {
+            return 0;
+        }
+        let k = self
+            .scores
+            .iter()
+            .position(|&v| v == self.best)
+            .unwrap_or(0);
+        (self.block * LANES + k) as u32
+    }
+}
+
+impl Blocked {
+    /// Lays out `n_nodes` node-major vectors of `dim` floats, each minus `center`.
+    pub(crate) fn from_node_major(nodes: &[f32], dim: usize, center: &[f32]) -> Blocked {
+        assert!(dim > 0, "BMU search needs dim > 0");
+        assert_eq!(nodes.len() % dim, 0, "node buffer is not a multiple of dim");
+        assert_eq!(center.len(), dim);
+        let n_nodes = nodes.len() / dim;
+        let n_blocks = n_nodes.div_ceil(LANES);
+        let mut data = vec![0f32; n_blocks * dim * LANES];
+        for (n, v) in nodes.chunks_exact(dim).enumerate() {
+            let (b, k) = (n / LANES, n % LANES);
+            for d in 0..dim {
+                data[(b * dim + d) * LANES + k] = v[d] - center[d];
+            }
+        }
+        let mut blocked = Blocked {
+            dim,
+            n_nodes,
+            n_blocks,
+            data,
+            norms: vec![f32::INFINITY; n_blocks * LANES],
+        };
+        for b in 0..n_blocks {
+            blocked.refresh_norms(b);
+        }
+        blocked
+    }
+
+    /// Recomputes the norms of block `b` from `data` (padding keeps +∞).
+    pub(crate) fn refresh_norms(&mut self, b: usize) {
+        let stride = self.dim * LANES;
+        let acc = block_norms(&self.data[b * stride..(b + 1) * stride]);
+        self.store_norms(b, &acc);
+    }
+
+    /// Stores norms computed for block `b` (padding lanes are left at +∞).
+    #[inline]
+    pub(crate) fn store_norms(&mut self, b: usize, acc: &[f32; LANES]) {
+        let real = (self.n_nodes - b * LANES).min(LANES);
+        let dst: &mut [f32; LANES] = (&mut self.norms[b * LANES..(b + 1) * LANES])
+            .try_into()
+            .unwrap();
+        if real == LANES {
+            // A fixed-size copy: a variable-length one is a libc call (measured: 13 % of
+            // the online trainer).
+            *dst = *acc;
+        } else {
+            dst[..real].copy_from_slice(&acc[..real]);
+        }
+    }
+
+    /// The model vectors back in node-major order, each plus `center`.
+    pub(crate) fn to_node_major(&self, center: &[f32]) -> Vec<f32> {
+        let dim = self.dim;
+        let mut nodes = vec![0f32; self.n_nodes * dim];
+        for (n, v) in nodes.chunks_exact_mut(dim).enumerate() {
+            let (b, k) = (n / LANES, n % LANES);
+            for d in 0..dim {
+                v[d] = self.data[(b * dim + d) * LANES + k] + center[d];
+            }
+        }
+        nodes
+    }
+
+    /// Dot products x·m of the `NB` blocks from `b0` with `F` frames given dimension-major
+    /// in `xt` (`xt[d * F + f]`). Each is one fused multiply-add chain over d in increasing
+    /// order, whatever `F` and `NB` are, so every path gives bit-identical scores.
+    #[inline(always)]
+    fn dots<const F: usize, const NB: usize>(
+        &self,
+        b0: usize,
+        xt: &[f32],
+        out: &mut [[[f32; LANES]; NB]; F],
+    ) {
+        let stride = self.dim * LANES;
+        let blk = &self.data[b0 * stride..(b0 + NB) * stride];
+        let xt = &xt[..self.dim * F];
+        #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+        // SAFETY: this build targets avx512f (the cfg above), so every CPU running it has it.
+        unsafe {
+            simd::dots_avx512::<F, NB>(blk, self.dim, xt, out)
+        };
+        #[cfg(all(
+            target_arch = "x86_64",
+            not(target_feature = "avx512f"),
+            target_feature = "avx2",
+            target_feature = "fma"
+        ))]
+        // SAFETY: this build targets avx2 + fma (the cfg above), so every CPU running it
+        // has them.
+        unsafe {
+            simd::dots_avx2::<F, NB>(blk, self.dim, xt, out)
+        };
+        #[cfg(not(all(
+            target_arch = "x86_64",
+            any(
+                target_feature = "avx512f",
+                all(target_feature = "avx2", target_feature = "fma")
+            )
+        )))]
+        dots_portable::<F, NB>(blk, self.dim, xt, out);
+    }
+
+    /// The norms of block `b`.
+    #[inline(always)]
+    fn block_norm(&self, b: usize) -> &[f32; LANES] {
+        self.norms[b * LANES..(b + 1) * LANES].try_into().unwrap()
+    }
+
+    /// Best node of each of `F` frames (`xt` dimension-major, centered).
+    #[inline(always)]
+    fn argmin_tile<const F: usize>(&self, xt: &[f32]) -> [u32; F] {
+        let mut mins = [BlockMin::NEW; F];
+        let mut b = 0;
+        // Scratch tiles, zeroed once per call rather than once per block.
+        let mut one = [[[0f32; LANES]; 1]; F];
+        // With one frame, score several blocks at once so that enough independent FMA
+        // chains are in flight; a tile of frames already gives enough.
+        if F == 1 {
+            let mut four = [[[0f32; LANES]; 4]; F];
+            while SINGLE_BLOCKS == 4 && b + 4 <= self.n_blocks {
+                self.offer_blocks::<F, 4>(b, xt, &mut four, &mut mins);
+                b += 4;
+            }
+            let mut two = [[[0f32; LANES]; 2]; F];
+            while b + 2 <= self.n_blocks {
+                self.offer_blocks::<F, 2>(b, xt, &mut two, &mut mins);
+                b += 2;
+            }
+        }
+        while b < self.n_blocks {
+            self.offer_blocks::<F, 1>(b, xt, &mut one, &mut mins);
+            b += 1;
+        }
+        std::array::from_fn(|f| mins[f].finish())
+    }
+
+    #[inline(always)]
+    fn offer_blocks<const F: usize, const NB: usize>(
+        &self,
+        b0: usize,
+        xt: &[f32],
+        dots: &mut [[[f32; LANES]; NB]; F],
+        mins: &mut [BlockMin; F],
+    ) {
+        self.dots::<F, NB>(b0, xt, dots);
+        for f in 0..F {
+            for (j, dj) in dots[f].iter().enumerate() {
+                mins[f].offer(b0 + j, self.block_norm(b0 + j), dj);
+            }
+        }
+    }
+
+    /// Best node of one centered frame.
+    #[inline]
+    pub(crate) fn argmin1(&self, x: &[f32]) -> u32 {
+        self.argmin_tile::<1>(x)[0]
+    }
+
+    /// x·m for the nodes of blocks `b_from..b_to`, written to `out[b * LANES..]`.
+    pub(crate) fn dots_range(&self, x: &[f32], b_from: usize, b_to: usize, out: &mut [f32]) {
+        let mut b = b_from;
+        while SINGLE_BLOCKS == 4 && b + 4 <= b_to {
+            self.keep_dots::<4>(b, x, out);
+            b += 4;
+        }
+        while b + 2 <= b_to {
+            self.keep_dots::<2>(b, x, out);
+            b += 2;
+        }
+        while b < b_to {
+            self.keep_dots::<1>(b, x, out);
+            b += 1;
+        }
+    }
+
+    #[inline(always)]
+    fn keep_dots<const NB: usize>(&self, b0: usize, x: &[f32], out: &mut [f32]) {
+        let (blocks, _) = out.as_chunks_mut::<LANES>();
+        let o: &mut [[f32; LANES]; NB] = (&mut blocks[b0..b0 + NB]).try_into().unwrap();
+        self.dots::<1, NB>(b0, x, std::array::from_mut(o));
+    }
+
+    /// The best node given x·m of every padded node: the smallest score ‖m‖² − 2x·m, then
+    /// the first node with it (the same node [`argmin1`](Self::argmin1) picks from the
+    /// same dot products); node 0 if no score is comparable.
+    pub(crate) fn argmin_from_dots(&self, dots: &[f32]) -> u32 {
+        let mut min = BlockMin::NEW;
+        for (b, d) in dots.as_chunks::<LANES>().0[..self.n_blocks]
+            .iter()
+            .enumerate()
+        {
+            min.offer(b, self.block_norm(b), d);
+        }
+        min.finish()
+    }
+
+    /// Best nodes of row-major `frames`, each minus `center`, written to `out`, in tiles of
+    /// [`TILE`] frames.
+    pub(crate) fn bmus_into(&self, frames: &[f32], center: &[f32], out: &mut [u32]) {
+        let dim = self.dim;
+        assert_eq!(
+            frames.len(),
+            out.len() * dim,
+            "frames / output length mismatch"
+        );
+        let mut xt = vec![0f32; dim * TILE];
+        let mut tiles = frames.chunks_exact(dim * TILE);
+        let mut outs = out.chunks_exact_mut(TILE);
+        for (fr, o) in (&mut tiles).zip(&mut outs) {
+            // Transpose d-major: one contiguous TILE-wide store per dimension.
+            for (d, (col, &c)) in xt.chunks_exact_mut(TILE).zip(center).enumerate() {
+                for (f, v) in col.iter_mut().enumerate() {
+                    *v = fr[f * dim + d] - c;
+                }
+            }
+            o.copy_from_slice(&self.argmin_tile::<TILE>(&xt));
+        }
+        let xc = &mut xt[..dim];
+        for (x, o) in tiles
+            .remainder()
+            .chunks_exact(dim)
+            .zip(outs.into_remainder())
+        {
+            for d in 0..dim {
+                xc[d] = x[d] - center[d];
+            }
+            *o = self.argmin1(xc);
+        }
+    }
+
+    /// Scores of every node for one centered frame (`out.len() == n_nodes`).
+    fn all_scores(&self, x: &[f32], out: &mut [f32]) {
+        for b in 0..self.n_blocks {
+            let mut dots = [[[0f32; LANES]; 1]; 1];
+            self.dots::<1, 1>(b, x, &mut dots);
+            let norms = self.block_norm(b);
+            let real = (self.n_nodes - b * LANES).min(LANES);
+            for k in 0..real {
+                out[b * LANES + k] = norms[k] - 2.0 * dots[0][0][k];
+            }
+        }
+    }
+}
+
+/// The register tile of [`Blocked::dots`], portable version. Kept out of line: inlined into
+/// a larger loop nest LLVM may vectorise it across frames with gathers instead (10× slower).
+#[cfg_attr(target_arch = "x86_64", allow(dead_code))]
+#[inline(never)]
+fn dots_portable<const F: usize, const NB: usize>(
+    blk: &[f32],
+    dim: usize,
+    xt: &[f32],
+    out: &mut [[[f32; LANES]; NB]; F],
+) {
+    let stride = dim * LANES;
+    let mut acc = [[[0f32; LANES]; NB]; F];
+    for d in 0..dim {
+        let xs: &[f32; F] = xt[d * F..d * F + F].try_into().unwrap();
+        for j in 0..NB {
+            let col: &[f32; LANES] = blk[j * stride + d * LANES..][..LANES].try_into().unwrap();
+            for f in 0..F {
+                let xv = xs[f];
+                for k in 0..LANES {
+                    acc[f][j][k] = fmadd(xv, col[k], acc[f][j][k]);
+                }
+            }
+        }
+    }
+    *out = acc;
+}
+
+/// Explicit SIMD kernels (LLVM's auto-vectoriser does not reliably keep these register
+/// tiles in registers).
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod simd {
+    // Register tiles read best as index loops.
+    #![allow(dead_code, clippy::needless_range_loop)]
+    use super::LANES;
+    use std::arch::x86_64::*;
+
+    /// The register tile of [`Blocked::dots`] with AVX2 + FMA: `F × NB × LANES / 8` ymm
+    /// accumulators. Same operations in the same order as [`super::dots_portable`] with FMA.
+    #[cfg(not(target_feature = "avx512f"))]
+    #[target_feature(enable = "avx2,fma")]
+    #[inline(never)]
+    pub(crate) fn dots_avx2<const F: usize, const NB: usize>(
+        blk: &[f32],
+        dim: usize,
+        xt: &[f32],
+        out: &mut [[[f32; LANES]; NB]; F],
+    ) {
+        const V: usize = LANES / 8;
+        let stride = dim * LANES;
+        assert!(blk.len() >= NB * stride && xt.len() >= dim * F);
+        let mut acc = [[[_mm256_setzero_ps(); V]; NB]; F];
+        for d in 0..dim {
+            for j in 0..NB {
+                // SAFETY: j * stride + d * LANES + LANES <= NB * stride <= blk.len() (asserted).
+                let mut cols = [_mm256_setzero_ps(); V];
+                for (v, c) in cols.iter_mut().enumerate() {
+                    // SAFETY: as above.
+                    *c = unsafe {
+                        _mm256_loadu_ps(blk.as_ptr().add(j * stride + d * LANES + 8 * v))
+                    };
+                }
+                for f in 0..F {
+                    let xv = _mm256_set1_ps(xt[d * F + f]);
+                    for v in 0..V {
+                        acc[f][j][v] = _mm256_fmadd_ps(xv, cols[v], acc[f][j][v]);
+                    }
+                }
+            }
+        }
+        for f in 0..F {
+            for j in 0..NB {
+                for v in 0..V {
+                    // SAFETY: out[f][j] has LANES = 8 * V floats.
+                    unsafe { _mm256_storeu_ps(out[f][j].as_mut_ptr().add(8 * v), acc[f][j][v]) };
+                }
+            }
+        }
+    }
+
+    /// Unaligned load of 16 floats. A masked load: `_mm512_loadu_ps` goes through
+    /// `ptr::read_unaligned`, whose debug checks make test builds 8× slower.
+    ///
+    /// # Safety
+    /// `p..p + 16` must be readable.
+    #[cfg(target_feature = "avx512f")]
+    #[inline(always)]
+    unsafe fn load16(p: *const f32) -> __m512 {
+        // SAFETY: the caller's.
+        unsafe { _mm512_maskz_loadu_ps(0xffff, p) }
+    }
+
+    /// Unaligned store of 16 floats (masked, see [`load16`]).
+    ///
+    /// # Safety
+    /// `p..p + 16` must be writable.
+    #[cfg(target_feature = "avx512f")]
+    #[inline(always)]
+    unsafe fn store16(p: *mut f32, v: __m512) {
+        // SAFETY: the caller's.
+        unsafe { _mm512_mask_storeu_ps(p, 0xffff, v) }
+    }
+
+    /// The register tile of [`Blocked::dots`] with AVX-512: `F × NB × LANES / 16` zmm
+    /// accumulators. Same operations in the same order as [`super::dots_portable`] with FMA.
+    #[cfg(target_feature = "avx512f")]
+    #[target_feature(enable = "avx512f")]
+    #[inline(never)]
+    pub(crate) fn dots_avx512<const F: usize, const NB: usize>(
+        blk: &[f32],
+        dim: usize,
+        xt: &[f32],
+        out: &mut [[[f32; LANES]; NB]; F],
+    ) {
+        const V: usize = LANES / 16;
+        let stride = dim * LANES;
+        assert!(blk.len() >= NB * stride && xt.len() >= dim * F);
+        let mut acc = [[[_mm512_setzero_ps(); V]; NB]; F];
+        for d in 0..dim {
+            for j in 0..NB {
+                // SAFETY: j * stride + d * LANES + LANES <= NB * stride <= blk.len() (asserted).
+                let mut cols = [_mm512_setzero_ps(); V];
+                for (v, c) in cols.iter_mut().enumerate() {
+                    // SAFETY: as above.
+                    *c = unsafe { load16(blk.as_ptr().add(j * stride + d * LANES + 16 * v)) };
+                }
+                for f in 0..F {
+                    let xv = _mm512_set1_ps(xt[d * F + f]);
+                    for v in 0..V {
+                        acc[f][j][v] = _mm512_fmadd_ps(xv, cols[v], acc[f][j][v]);
+                    }
+                }
+            }
+        }
+        for f in 0..F {
+            for j in 0..NB {
+                for v in 0..V {
+                    // SAFETY: out[f][j] has LANES = 16 * V floats.
+                    unsafe { store16(out[f][j].as_mut_ptr().add(16 * v), acc[f][j][v]) };
+                }
+            }
+        }
+    }
+
+    /// One online-SOM update of a block: m += h·(x − m) per node (h = 0 leaves a node
+    /// bit-for-bit unchanged). Same operations as the portable version in `som.rs`.
+    #[cfg(target_feature = "avx512f")]
+    #[target_feature(enable = "avx512f")]
+    pub(crate) fn update_block_avx512(block: &mut [f32], h: &[f32; LANES], x: &[f32]) {
+        const V: usize = LANES / 16;
+        assert!(block.len() >= x.len() * LANES);
+        let mut hv = [_mm512_setzero_ps(); V];
+        for (v, hv) in hv.iter_mut().enumerate() {
+            // SAFETY: h has LANES = 16 * V floats.
+            *hv = unsafe { load16(h.as_ptr().add(16 * v)) };
+        }
+        let base = block.as_mut_ptr();
+        for (d, &xd) in x.iter().enumerate() {
+            let xv = _mm512_set1_ps(xd);
+            for (v, &hv) in hv.iter().enumerate() {
+                // SAFETY: d * LANES + 16 * v + 16 <= x.len() * LANES <= block.len() (asserted).
+                unsafe {
+                    let p = base.add(d * LANES + 16 * v);
+                    let m = load16(p);
+                    store16(p, _mm512_fmadd_ps(hv, _mm512_sub_ps(xv, m), m));
+                }
+            }
+        }
+    }
+
+    /// [`update_block_avx512`] that also writes to `out` the dot products of the next sample `xn`
+    /// with the updated vectors, in four partial sums over d mod 4 (so that the FMA chains
+    /// do not bound the loop), added as (s0 + s1) + (s2 + s3). Same operations as the
+    /// portable version in `som.rs`.
+    #[cfg(target_feature = "avx512f")]
+    #[target_feature(enable = "avx512f")]
+    pub(crate) fn update_dots_avx512(
+        block: &mut [f32],
+        h: &[f32; LANES],
+        x: &[f32],
+        xn: &[f32],
+        out: &mut [f32; LANES],
+    ) {
+        const V: usize = LANES / 16;
+        let dim = x.len();
+        assert!(block.len() >= dim * LANES && xn.len() == dim);
+        let mut hv = [_mm512_setzero_ps(); V];
+        for (v, hv) in hv.iter_mut().enumerate() {
+            // SAFETY: h has LANES = 16 * V floats.
+            *hv = unsafe { load16(h.as_ptr().add(16 * v)) };
+        }
+        let base = block.as_mut_ptr();
+        let mut acc = [[_mm512_setzero_ps(); V]; 4];
+        // A macro, not a closure: a closure would not inherit the target feature, and
+        // without inlining (opt-level < 3) every intrinsic in it becomes a call (8× slower).
+        // The partial sum index is a constant in each expansion, so `acc` stays in registers.
+        macro_rules! step {
+            ($d:expr, $r:expr) => {{
+                let d = $d;
+                let xv = _mm512_set1_ps(x[d]);
+                let nv = _mm512_set1_ps(xn[d]);
+                for v in 0..V {
+                    // SAFETY: d * LANES + 16 * v + 16 <= dim * LANES <= block.len().
+                    unsafe {
+                        let p = base.add(d * LANES + 16 * v);
+                        let m = load16(p);
+                        let m = _mm512_fmadd_ps(hv[v], _mm512_sub_ps(xv, m), m);
+                        store16(p, m);
+                        acc[$r][v] = _mm512_fmadd_ps(nv, m, acc[$r][v]);
+                    }
+                }
+            }};
+        }
+        let mut d = 0;
+        while d + 4 <= dim {
+            step!(d, 0);
+            step!(d + 1, 1);
+            step!(d + 2, 2);
+            step!(d + 3, 3);
+            d += 4;
+        }
+        while d < dim {
+            step!(d, 0);
+            d += 1;
+        }
+        for v in 0..V {
+            let sum = _mm512_add_ps(
+                _mm512_add_ps(acc[0][v], acc[1][v]),
+                _mm512_add_ps(acc[2][v], acc[3][v]),
+            );
+            // SAFETY: out has LANES = 16 * V floats.
+            unsafe { store16(out.as_mut_ptr().add(16 * v), sum) };
+        }
+    }
+}
+
+/// The smallest of a block's scores, NaN ignored, by halving (vector min instructions;
+/// `f32::min` in a fold is a scalar chain).
+#[inline]
+fn block_min(s: &[f32; LANES]) -> f32 {
+    let mut v = *s;
+    for x in &mut v {
+        if x.is_nan() {
+            *x = f32::INFINITY;
+        }
+    }
+    let mut n = LANES / 2;
+    while n > 0 {
+        for k in 0..n {
+            v[k] = if v[k + n] < v[k] { v[k + n] } else { v[k] };
+        }
+        n /= 2;
+    }
+    v[0]
+}
+
+/// ‖m‖² of each node of one block (`block.len() == dim * LANES`), summed over d in order.
+#[inline]
+pub(crate) fn block_norms(block: &[f32]) -> [f32; LANES] {
+    let mut acc = [0f32; LANES];
+    for col in block.chunks_exact(LANES) {
+        for k in 0..LANES {
+            acc[k] = fmadd(col[k], col[k], acc[k]);
+        }
+    }
+    acc
+}
+
+/// Finds best-matching units on one map. Build it once per map generation and share it
+/// (it is `Sync`); every search is read-only.
+#[derive(Debug, Clone)]
+pub struct BmuSearcher {
+    nx: usize,
+    ny: usize,
+    /// Mean model vector, subtracted from nodes (at build time) and frames (per search).
+    center: Vec<f32>,
+    /// The map's own vectors, node-major, for exact distances.
+    nodes: Vec<f32>,
+    blocked: Blocked,
+}
+
+impl BmuSearcher {
+    /// Precomputes the search layout of `map`.
+    ///
+    /// # Panics
+    /// If the map has no nodes, `dim == 0`, or `nodes.len() != nx * ny * dim`.
+    pub fn new(map: &Map) -> BmuSearcher {
+        assert!(!map.is_empty(), "BMU search on a map without nodes");
+        assert!(map.dim > 0, "BMU search needs dim > 0");
+        assert_eq!(map.nodes.len(), map.len() * map.dim, "map buffer size");
+        let dim = map.dim;
+        let mut mean = vec![0f64; dim];
+        for v in map.nodes.chunks_exact(dim) {
+            for (m, &x) in mean.iter_mut().zip(v) {
+                *m += x as f64;
+            }
+        }
+        let center: Vec<f32> = mean.iter().map(|m| (m / map.len() as f64) as f32).collect();
+        BmuSearcher {
+            nx: map.nx,
+            ny: map.ny,
+            blocked: Blocked::from_node_major(&map.nodes, dim, &center),
+            center,
+            nodes: map.nodes.clone(),
+        }
+    }
+
+    /// Length of the vectors searched for.
+    pub fn dim(&self) -> usize {
+        self.blocked.dim
+    }
+
+    /// Grid size `(nx, ny)` of the map.
+    pub fn grid(&self) -> (usize, usize) {
+        (self.nx, self.ny)
+    }
+
+    /// Number of nodes.
+    pub fn len(&self) -> usize {
+        self.blocked.n_nodes
+    }
+
+    /// Always false: a searcher has at least one node.
+    pub fn is_empty(&self) -> bool {
+        self.blocked.n_nodes == 0
+    }
+
+    fn centered(&self, x: &[f32], out: &mut [f32]) {
+        assert_eq!(
+            x.len(),
+            self.dim(),
+            "frame length differs from the map's dim"
+        );
+        for ((o, &v), &c) in out.iter_mut().zip(x).zip(&self.center) {
+            *o = v - c;
+        }
+    }
+
+    /// The best-matching node of `x` (smallest id among ties).
+    ///
+    /// # Panics
+    /// If `x.len() != self.dim()`.
+    pub fn bmu(&self, x: &[f32]) -> u32 {
+        let mut xc = vec![0f32; self.dim()];
+        self.centered(x, &mut xc);
+        self.blocked.argmin1(&xc)
+    }
+
+    /// The best and the second-best node of `x`, ordered by (distance, id). On a map of
+    /// one node both are node 0.
+    ///
+    /// # Panics
+    /// If `x.len() != self.dim()`.
+    pub fn two_best(&self, x: &[f32]) -> (u32, u32) {
+        let mut xc = vec![0f32; self.dim()];
+        self.centered(x, &mut xc);
+        let mut scores = vec![0f32; self.len()];
+        self.blocked.all_scores(&xc, &mut scores);
+        let key = |i: usize| (scores[i], i);
+        let less = |a: (f32, usize), b: (f32, usize)| a.0 < b.0 || (a.0 == b.0 && a.1 < b.1);
+        // NaN scores never win; start from the first two ids so the answer is always valid.
+        let (mut b1, mut b2) = if self.len() < 2 {
+            (0, 0)
+        } else if less(key(1), key(0)) {
+            (1, 0)
+        } else {
+            (0, 1)
+        };
+        for i in 2..self.len() {
+            if less(key(i), key(b1)) {
+                b2 = b1;
+                b1 = i;
+            } else if less(key(i), key(b2)) {
+                b2 = i;
+            }
+        }
+        (b1 as u32, b2 as u32)
+    }
+
+    /// Best-matching nodes of every frame, written to `out` (one per frame), sequentially.
+    ///
+    /// # Panics
+    /// If `frames.len() != out.len() * self.dim()`.
+    pub fn bmus_into(&self, frames: &[f32], out: &mut [u32]) {
+        self.blocked.bmus_into(frames, &self.center, out);
+    }
+
+    /// Best-matching nodes of every frame; `frames` is row-major (`dim` floats per frame).
+    /// Runs in parallel over chunks of frames on the current rayon pool.
+    ///
+    /// # Panics
+    /// If `frames.len()` is not a multiple of `self.dim()`.
+    pub fn bmus(&self, frames: &[f32]) -> Vec<u32> {
+        let dim = self.dim();
+        assert_eq!(
+            frames.len() % dim,
+            0,
+            "frames length is not a multiple of dim"
+        );
+        let mut out = vec![0u32; frames.len() / dim];
+        out.par_chunks_mut(CHUNK)
+            .zip(frames.par_chunks(CHUNK * dim))
+            .for_each(|(o, fr)| self.bmus_into(fr, o));
+        out
+    }
+
+    /// Like [`bmus`](Self::bmus), with the Euclidean distance ‖x − m_bmu‖ of each frame to
+    /// its node, computed exactly (not through the ranking formula).
+    ///
+    /// # Panics
+    /// If `frames.len()` is not a multiple of `self.dim()`.
+    pub fn bmus_with_dist(&self, frames: &[f32]) -> (Vec<u32>, Vec<f32>) {
+        let dim = self.dim();
+        let nodes = self.bmus(frames);
+        let dist = frames
+            .par_chunks(dim)
+            .zip(nodes.par_iter())
+            .map(|(x, &n)| self.distance(x, n))
+            .collect();
+        (nodes, dist)
+    }
+
+    /// Euclidean distance between `x` and the model vector of `node`.
+    pub fn distance(&self, x: &[f32], node: u32) -> f32 {
+        let dim = self.dim();
+        let m = &self.nodes[node as usize * dim..(node as usize + 1) * dim];
+        sq_dist(x, m).sqrt()
+    }
+}
+
+/// ‖a − b‖², summed in f32.
+#[inline]
+pub(crate) fn sq_dist(a: &[f32], b: &[f32]) -> f32 {
+    a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum()
+}
+
+/// The best-matching node of `x` by a plain scan (for one-off lookups; build a
+/// [`BmuSearcher`] for many). Smallest id among ties.
+///
+/// # Panics
+/// If `x.len() != map.dim`.
+pub fn nearest(map: &Map, x: &[f32]) -> u32 {
+    assert_eq!(x.len(), map.dim, "frame length differs from the map's dim");
+    let mut best = (f32::INFINITY, 0u32);
+    for n in 0..map.len() {
+        let d = sq_dist(x, map.node(n));
+        if d < best.0 {
+            best = (d, n as u32);
+        }
+    }
+    best.1
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn brute(map: &Map, x: &[f32]) -> Vec<f64> {
+        (0..map.len())
+            .map(|n| {
+                x.iter()
+                    .zip(map.node(n))
+                    .map(|(&a, &b)| (a as f64 - b as f64).powi(2))
+                    .sum()
+            })
+            .collect()
+    }
+
+    /// The returned node must be a minimiser up to rounding of the ranking formula.
+    fn assert_near_min(map: &Map, x: &[f32], got: u32) {
+        let d = brute(map, x);
+        let min = d.iter().cloned().fold(f64::INFINITY, f64::min);
+        let scale: f64 = x.iter().map(|&v| (v as f64).powi(2)).sum::<f64>()
+            + map
+                .node(got as usize)
+                .iter()
+                .map(|&v| (v as f64).powi(2))
+                .sum::<f64>();
+        let tol = 1e-4 * min + 1e-5 * scale;
+        assert!(
+            d[got as usize] - min <= tol,
+            "node {got}: {} vs min {min}",
+            d[got as usize]
+        );
+    }
+
+    fn lcg_map(nx: usize, ny: usize, dim: usize, seed: u64) -> Map {
+        let mut s = seed;
+        let nodes = (0..nx * ny * dim)
+            .map(|_| {
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                ((s >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
+            })
+            .collect();
+        Map { nx, ny, dim, nodes }
+    }
+
+    fn arb_case() -> impl Strategy<Value = (Map, Vec<f32>)> {
+        (1usize..12, 1usize..12, 1usize..70, 0usize..40).prop_flat_map(|(nx, ny, dim, nf)| {
+            (
+                proptest::collection::vec(-3.0f32..3.0, nx * ny * dim),
+                proptest::collection::vec(-3.0f32..3.0, nf * dim),
+            )
+                .prop_map(move |(nodes, frames)| (Map { nx, ny, dim, nodes }, frames))
+        })
+    }
+
+    proptest! {
+        #[test]
+        fn matches_brute_force((map, frames) in arb_case()) {
+            let s = BmuSearcher::new(&map);
+            let got = s.bmus(&frames);
+            let (got2, dist) = s.bmus_with_dist(&frames);
+            prop_assert_eq!(&got, &got2);
+            for (f, x) in frames.chunks_exact(map.dim).enumerate() {
+                assert_near_min(&map, x, got[f]);
+                prop_assert_eq!(s.bmu(x), got[f]);
+                let (b1, b2) = s.two_best(x);
+                prop_assert_eq!(b1, got[f]);
+                if map.len() > 1 {
+                    prop_assert!(b1 != b2);
+                    // b2 is the best of the others.
+                    let d = brute(&map, x);
+                    let min2 = (0..map.len()).filter(|&n| n as u32 != b1)
+                        .map(|n| d[n]).fold(f64::INFINITY, f64::min);
+                    prop_assert!(d[b2 as usize] - min2 <= 1e-4 * min2 + 1e-4);
+                }
+                let exact = d_exact(&map, x, got[f]);
+                prop_assert!((dist[f] - exact).abs() <= 1e-5 * (1.0 + exact));
+                assert_near_min(&map, x, nearest(&map, x));
+            }
+        }
+    }
+
+    fn d_exact(map: &Map, x: &[f32], n: u32) -> f32 {
+        sq_dist(x, map.node(n as usize)).sqrt()
+    }
+
+    #[test]
+    fn ties_go_to_the_smallest_id() {
+        // Nodes 3, 40 and 70 hold the same vector, the rest are far away.
+        let mut map = lcg_map(9, 9, 16, 7);
+        for v in map.nodes.iter_mut() {
+            *v += 10.0;
+        }
+        let target: Vec<f32> = (0..16).map(|d| d as f32 * 0.1).collect();
+        for n in [70usize, 40, 3] {
+            map.nodes[n * 16..(n + 1) * 16].copy_from_slice(&target);
+        }
+        let s = BmuSearcher::new(&map);
+        assert_eq!(s.bmu(&target), 3);
+        assert_eq!(s.two_best(&target), (3, 40));
+        assert_eq!(s.bmus(&target.repeat(9)), vec![3; 9]);
+        assert_eq!(nearest(&map, &target), 3);
+    }
+
+    #[test]
+    fn tile_and_single_paths_agree_bitwise() {
+        let map = lcg_map(21, 21, 48, 1);
+        let frames = lcg_map(1, 1003, 48, 2).nodes;
+        let s = BmuSearcher::new(&map);
+        let all = s.bmus(&frames);
+        for (x, &b) in frames.chunks_exact(48).zip(&all) {
+            assert_eq!(s.bmu(x), b);
+            assert_near_min(&map, x, b);
+        }
+    }
+
+    #[test]
+    fn nan_frames_do_not_panic() {
+        let map = lcg_map(5, 5, 8, 3);
+        let s = BmuSearcher::new(&map);
+        let x = [f32::NAN; 8];
+        assert!(s.bmu(&x) < 25);
+        let (a, b) = s.two_best(&x);
+        assert!(a < 25 && b < 25 && a != b);
+    }
+
+    /// Throughput on the paper's map size; run with
+    /// `cargo test --release -p motionmap-daemon --lib bmu::tests::throughput -- --ignored --nocapture`.
+    #[test]
+    #[ignore]
+    fn throughput() {
+        let map = lcg_map(21, 21, 48, 1);
+        let frames = lcg_map(1, 400_000, 48, 2).nodes;
+        let s = BmuSearcher::new(&map);
+        let mut out = vec![0u32; 400_000];
+        for _ in 0..2 {
+            let t = std::time::Instant::now();
+            s.bmus_into(&frames, &mut out);
+            let dt = t.elapsed().as_secs_f64();
+            eprintln!("1 thread: {:.2} M frames/s", 0.4 / dt);
+            let t = std::time::Instant::now();
+            let par = s.bmus(&frames);
+            let dt = t.elapsed().as_secs_f64();
+            eprintln!(
+                "{} threads: {:.2} M frames/s",
+                rayon::current_num_threads(),
+                0.4 / dt
+            );
+            assert_eq!(par, out);
+        }
+    }
+}

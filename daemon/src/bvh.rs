@@ -179,7 +179,10 @@ pub fn cut(bytes: &[u8], start: usize, end: usize) -> Result<Vec<u8>, BvhError> 
         let Some(line) = cur.next_line() else {
             return Err(BvhError::new(
                 cur.line,
-                format!("expected frame {frame} of {}, found end of file", header.frames),
+                format!(
+                    "expected frame {frame} of {}, found end of file",
+                    header.frames
+                ),
             ));
         };
         if is_blank(line) {
@@ -288,9 +291,8 @@ impl<'a> Cursor<'a> {
 
     fn expect_token(&mut self, what: &str) -> Result<(&'a [u8], usize), BvhError> {
         let line = self.line;
-        self.token().ok_or_else(|| {
-            BvhError::new(line, format!("expected {what}, found end of file"))
-        })
+        self.token()
+            .ok_or_else(|| BvhError::new(line, format!("expected {what}, found end of file")))
     }
 
     fn expect_keyword(&mut self, keyword: &str) -> Result<(), BvhError> {
@@ -466,7 +468,10 @@ fn joint_name(cur: &mut Cursor, keyword: &str) -> Result<String, BvhError> {
     let line = cur.line;
     let name = cur.rest_of_line();
     if name.is_empty() || name == b"{" {
-        return Err(BvhError::new(line, format!("expected a name after {keyword}")));
+        return Err(BvhError::new(
+            line,
+            format!("expected a name after {keyword}"),
+        ));
     }
     String::from_utf8(name.to_vec())
         .map_err(|_| BvhError::new(line, format!("the {keyword} name is not UTF-8")))
@@ -709,19 +714,28 @@ mod tests {
         assert_eq!(m.skeleton.joints.len(), 2);
         assert_eq!(m.skeleton.joints[1].parent, Some(0));
         assert_eq!(m.skeleton.joints[1].first_channel, 6);
-        assert_eq!(m.skeleton.joints[1].end_site, Some(Vec3::new(0.0, 5.0, 0.0)));
+        assert_eq!(
+            m.skeleton.joints[1].end_site,
+            Some(Vec3::new(0.0, 5.0, 0.0))
+        );
         assert_eq!(
             m.skeleton.joints[1].channels,
             vec![Channel::Zrotation, Channel::Yrotation, Channel::Xrotation]
         );
-        assert_eq!(m.frame(1), &[-1.0, -25.0, 0.03, 0.0, 0.0, 0.0, 1.5, 2.0, 0.5]);
+        assert_eq!(
+            m.frame(1),
+            &[-1.0, -25.0, 0.03, 0.0, 0.0, 0.0, 1.5, 2.0, 0.5]
+        );
         assert!((m.frame_time - 0.0333333).abs() < 1e-9);
     }
 
     #[test]
     fn crlf_and_tabs_parse_the_same() {
         let crlf = SMALL.replace('\n', "\r\n").replace("  ", "\t");
-        assert_eq!(parse(crlf.as_bytes()).unwrap(), parse(SMALL.as_bytes()).unwrap());
+        assert_eq!(
+            parse(crlf.as_bytes()).unwrap(),
+            parse(SMALL.as_bytes()).unwrap()
+        );
     }
 
     #[test]
@@ -729,7 +743,10 @@ mod tests {
         let bad = SMALL.replace("OFFSET 0 10 0", "OFFSET 0 ten 0");
         let e = parse(bad.as_bytes()).unwrap_err();
         assert_eq!(e.line, 8);
-        assert!(e.message.contains("OFFSET's y") && e.message.contains("`ten`"), "{e}");
+        assert!(
+            e.message.contains("OFFSET's y") && e.message.contains("`ten`"),
+            "{e}"
+        );
 
         let short = SMALL.replace("7 8 9\n", "7 8\n");
         let e = parse(short.as_bytes()).unwrap_err();
@@ -738,7 +755,10 @@ mod tests {
 
         let truncated = &SMALL[..SMALL.len() - 20];
         let e = parse(truncated.as_bytes()).unwrap_err();
-        assert!(e.message.contains("expected 9 values") || e.message.contains("found only"), "{e}");
+        assert!(
+            e.message.contains("expected 9 values") || e.message.contains("found only"),
+            "{e}"
+        );
 
         let lying = SMALL.replace("Frames: 2", "Frames: 99999999999");
         let e = parse(lying.as_bytes()).unwrap_err();
@@ -755,7 +775,12 @@ mod tests {
     #[test]
     fn extra_frames_are_refused_and_blank_lines_ignored() {
         let extra = format!("{SMALL}1 2 3 4 5 6 7 8 9\n");
-        assert!(parse(extra.as_bytes()).unwrap_err().message.contains("more frame lines"));
+        assert!(
+            parse(extra.as_bytes())
+                .unwrap_err()
+                .message
+                .contains("more frame lines")
+        );
         let blank = format!("{SMALL}\n\n  \n");
         assert_eq!(parse(blank.as_bytes()).unwrap().frames, 2);
     }
@@ -763,9 +788,23 @@ mod tests {
     #[test]
     fn numbers_match_the_standard_library() {
         for s in [
-            "0", "-0", "1", "93.523", "-9.02016", "1.87007e-05", "5.1072e-06", "-4.3199e-07",
-            "123456789.123", "0.000322201", "1e10", "1E+3", "12345678901234567890", "3.4e38",
-            "0.1", "-0.53398", "88.9893",
+            "0",
+            "-0",
+            "1",
+            "93.523",
+            "-9.02016",
+            "1.87007e-05",
+            "5.1072e-06",
+            "-4.3199e-07",
+            "123456789.123",
+            "0.000322201",
+            "1e10",
+            "1E+3",
+            "12345678901234567890",
+            "3.4e38",
+            "0.1",
+            "-0.53398",
+            "88.9893",
         ] {
             let want: f32 = s.parse().unwrap();
             let got = parse_number(s.as_bytes()).unwrap();
@@ -774,7 +813,9 @@ mod tests {
                 "{s}: {got} vs {want}"
             );
         }
-        for s in ["", "-", ".", "e5", "1e", "1.2.3", "inf", "NaN", "0x10", "1e99"] {
+        for s in [
+            "", "-", ".", "e5", "1e", "1.2.3", "inf", "NaN", "0x10", "1e99",
+        ] {
             assert!(parse_number(s.as_bytes()).is_none(), "{s}");
         }
     }

@@ -7,11 +7,17 @@
 //! [`synth`] writes synthetic takes with known answers for tests and benches.
 //! Nothing here knows about gRPC, redb or tokio.
 
+pub mod archive;
 pub mod bmu;
 pub mod bvh;
 pub mod cluster;
+pub mod config;
 pub mod index;
 pub mod pose;
+pub mod render;
 pub mod samples;
+pub mod service;
 pub mod som;
+pub mod store;
 pub mod synth;
+pub mod watch;

@@ -126,7 +126,14 @@ impl Point {
             Point::Pelvis => (&["hips", "pelvis", "hip"], None),
             Point::Spine => (&["spine", "spine01", "lowerback", "abdomen"], None),
             Point::Chest => (
-                &["chest", "spine2", "spine03", "spine1", "upperchest", "spine02"],
+                &[
+                    "chest",
+                    "spine2",
+                    "spine03",
+                    "spine1",
+                    "upperchest",
+                    "spine02",
+                ],
                 None,
             ),
             Point::Neck => (&["neck", "neck01", "neck1"], None),
@@ -409,7 +416,11 @@ mod tests {
         world_positions(&m.skeleton, Some(m.frame(1)), &mut pos);
         // 90° about Z turns the +Y bone to −X; the root moved to (1, 2, 3).
         assert!((pos[0] - Vec3::new(1.0, 2.0, 3.0)).length() < 1e-5);
-        assert!((pos[1] - Vec3::new(-9.0, 2.0, 3.0)).length() < 1e-4, "{:?}", pos[1]);
+        assert!(
+            (pos[1] - Vec3::new(-9.0, 2.0, 3.0)).length() < 1e-4,
+            "{:?}",
+            pos[1]
+        );
     }
 
     #[test]

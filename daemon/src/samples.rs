@@ -63,7 +63,11 @@ impl SampleSet {
 
     /// Rebuilds a set from stored samples (e.g. loaded from the index store).
     pub fn from_parts(dim: usize, eps: f32, data: Vec<f32>, sources: Vec<Source>) -> SampleSet {
-        assert_eq!(data.len(), sources.len() * dim, "sample data and sources disagree");
+        assert_eq!(
+            data.len(),
+            sources.len() * dim,
+            "sample data and sources disagree"
+        );
         let mut set = SampleSet {
             dim,
             eps,
@@ -287,7 +291,9 @@ mod tests {
         let mut out = Vec::new();
         for _ in 0..frames {
             for v in x.iter_mut() {
-                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
                 *v += ((s >> 40) as f32 / (1u64 << 24) as f32 - 0.5) * 0.2;
                 *v *= 0.98;
             }
@@ -304,7 +310,11 @@ mod tests {
         let takes = [(0, a.as_slice()), (1, b.as_slice())];
         for eps in [0.05, 0.2, 0.5, 1.0] {
             let fast = select(dim, eps, &takes);
-            assert_eq!(fast.sources(), brute(dim, eps, &takes).as_slice(), "eps {eps}");
+            assert_eq!(
+                fast.sources(),
+                brute(dim, eps, &takes).as_slice(),
+                "eps {eps}"
+            );
         }
     }
 
@@ -320,7 +330,10 @@ mod tests {
         assert!(set.sources().iter().all(|s| s.file == 0));
         // Incremental add after removal still agrees with a fresh scan of the same order.
         set.add_take(1, &b);
-        assert_eq!(set.sources(), brute(dim, 0.3, &[(0, &a), (1, &b)]).as_slice());
+        assert_eq!(
+            set.sources(),
+            brute(dim, 0.3, &[(0, &a), (1, &b)]).as_slice()
+        );
     }
 
     #[test]

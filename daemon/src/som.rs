@@ -1,4 +1,21 @@
 //! Self-organizing map: the grid of model vectors, its trainers and its quality figures.
+//!
+//! Two trainers share the paper's neighbourhood schedule σ(t) = max(0.5, 0.25·(nx+ny)·(1 −
+//! t/n_t)):
+//! - [`Trainer::Online`], the paper's: every epoch visits all samples in a seeded shuffled
+//!   order, moves the nodes around each sample's best-matching unit (p, q) by
+//!   α(t)·exp(−((i−p)² + (j−q)²) / 2σ(t)²)·(x − m_ij), α(t) = max(0.01, 0.8·(1 − t/n_t)).
+//! - [`Trainer::Batch`], the batch SOM: every epoch assigns all samples to their BMUs (in
+//!   parallel) and sets each node to the Gaussian-weighted mean of the samples around it.
+//!
+//! Both work in coordinates centred on the sample mean (the updates are translation
+//! invariant; it keeps the BMU ranking formula ‖m‖² − 2x·m accurate) and are deterministic
+//! for a given seed, whatever the number of threads.
+
+use rayon::prelude::*;
+use thiserror::Error;
+
+use crate::bmu::{Blocked, BmuSearcher, LANES};
 
 /// A trained (or initial) map: `nx × ny` nodes, node id = `y * nx + x`, each a model vector
 /// of `dim` floats stored contiguously in `nodes` (node-major).
@@ -24,5 +41,1005 @@ impl Map {
     /// True for a map without nodes.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
+    }
+
+    /// A map whose model vectors are all zero (the paper's m(0)).
+    pub fn zeros(nx: usize, ny: usize, dim: usize) -> Map {
+        Map {
+            nx,
+            ny,
+            dim,
+            nodes: vec![0.0; nx * ny * dim],
+        }
+    }
+
+    /// Grid coordinates `(x, y)` of node `id`.
+    pub fn coords(&self, id: usize) -> (usize, usize) {
+        (id % self.nx, id / self.nx)
+    }
+
+    /// Node id of grid coordinates `(x, y)`.
+    pub fn id(&self, x: usize, y: usize) -> usize {
+        y * self.nx + x
+    }
+}
+
+/// Which training algorithm to run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Trainer {
+    /// The paper's sequential SOM (one update per sample).
+    #[default]
+    Online,
+    /// The batch SOM (one update per epoch), parallel over samples.
+    Batch,
+}
+
+/// The model vectors a training starts from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Init {
+    /// All zero, as in the paper. Online trainer only: a batch update keeps identical
+    /// nodes identical, so the batch trainer refuses it ([`SomError::ZeroInitBatch`]).
+    Zero,
+    /// The sample mean plus a regular grid in the plane of the first two principal
+    /// components: node (i, j) = μ + a_i·√λ₁·v₁ + b_j·√λ₂·v₂ with a_i running linearly from
+    /// −2 to +2 over i = 0..nx−1 and b_j likewise over j, i.e. the grid spans ±2 standard
+    /// deviations along PC1 (x) and PC2 (y). The components come from deterministic power
+    /// iteration on the covariance, with their sign fixed (largest component positive).
+    #[default]
+    Pca,
+}
+
+/// Everything a training needs besides the samples.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TrainConfig {
+    pub nx: usize,
+    pub ny: usize,
+    /// n_t, the number of epochs (passes over the samples). 0 returns the initial map.
+    pub epochs: usize,
+    pub trainer: Trainer,
+    pub init: Init,
+    /// Seeds the online trainer's shuffles.
+    pub seed: u64,
+}
+
+impl TrainConfig {
+    /// The defaults for `n_samples` samples: [`default_grid`], 1000 epochs, online, PCA
+    /// initialisation, seed 0.
+    pub fn for_samples(n_samples: usize) -> TrainConfig {
+        let (nx, ny) = default_grid(n_samples);
+        TrainConfig {
+            nx,
+            ny,
+            epochs: 1000,
+            trainer: Trainer::Online,
+            init: Init::Pca,
+            seed: 0,
+        }
+    }
+}
+
+/// The default grid for `n` samples: about one node per sample, near-square, at least 2×2:
+/// nx = round(√n), ny = round(n / nx) (436 → 21 × 21, as in the paper).
+pub fn default_grid(n: usize) -> (usize, usize) {
+    let nx = ((n as f64).sqrt().round() as usize).max(2);
+    let ny = ((n as f64 / nx as f64).round() as usize).max(2);
+    (nx, ny)
+}
+
+/// Why a training could not produce a map.
+#[derive(Debug, Clone, PartialEq, Eq, Error)]
+pub enum SomError {
+    #[error("no samples to train on")]
+    NoSamples,
+    #[error("{len} floats are not a whole number of samples of dimension {dim}")]
+    DimMismatch { len: usize, dim: usize },
+    #[error("bad grid {nx}×{ny}: both sides must be at least 1 and nx·ny must fit in u32")]
+    BadGrid { nx: usize, ny: usize },
+    #[error("sample {index} has a non-finite component")]
+    NonFinite { index: usize },
+    #[error(
+        "the batch trainer cannot start from a zero map (it would stay collapsed); use PCA initialisation"
+    )]
+    ZeroInitBatch,
+    #[error("training cancelled")]
+    Cancelled,
+}
+
+/// The learning rate α(t) = max(0.01, 0.8·(1 − t/n_t)) of epoch `t` out of `n_t`.
+pub fn alpha(t: usize, n_t: usize) -> f32 {
+    (0.8 * (1.0 - t as f64 / n_t as f64)).max(0.01) as f32
+}
+
+/// The neighbourhood width σ(t) = max(0.5, 0.25·(nx+ny)·(1 − t/n_t)) of epoch `t` out of
+/// `n_t`.
+pub fn sigma(t: usize, n_t: usize, nx: usize, ny: usize) -> f32 {
+    (0.25 * (nx + ny) as f64 * (1.0 - t as f64 / n_t as f64)).max(0.5) as f32
+}
+
+/// Online updates whose factor α·exp(…) is below this are skipped (whole rows of the grid
+/// when the row factor α·exp(−(j−q)²/2σ²) already is). A skipped update moves its node by
+/// less than 1e-6 of its distance to the sample, a few ulps of an f32 coordinate of order 1.
+/// Training is chaotic, so single runs with and without the cutoff can end in different
+/// (equally good) maps, but the mean QE over seeds moves by well under the seed-to-seed
+/// spread (`cutoff_does_not_change_qe`; measured: 0.2 % against a 3 % spread). It saves
+/// little with the paper's wide σ schedule (87 % of the updates remain for 21 × 21).
+const ONLINE_CUTOFF: f32 = 1e-6;
+
+/// The batch smoothing kernel is truncated where one axis' factor exp(−d²/2σ²) drops below
+/// this.
+const BATCH_CUTOFF: f64 = 1e-6;
+
+/// A batch node keeps its vector when its kernel-weighted sample count is below this (no
+/// sample lies within the truncated kernel).
+const BATCH_MIN_WEIGHT: f64 = 1e-12;
+
+/// Trains a map on `samples` (row-major, `dim` floats each) as `cfg` says. `progress` is
+/// called after every epoch with (epochs done, total epochs); returning false cancels the
+/// training ([`SomError::Cancelled`]).
+pub fn train(
+    samples: &[f32],
+    dim: usize,
+    cfg: &TrainConfig,
+    progress: &mut dyn FnMut(usize, usize) -> bool,
+) -> Result<Map, SomError> {
+    let n = check_samples(samples, dim)?;
+    check_grid(cfg.nx, cfg.ny)?;
+    if cfg.trainer == Trainer::Batch && cfg.init == Init::Zero {
+        return Err(SomError::ZeroInitBatch);
+    }
+    let mean = mean(samples, dim, n);
+    let centered: Vec<f32> = samples
+        .chunks_exact(dim)
+        .flat_map(|x| x.iter().zip(&mean).map(|(v, m)| v - m))
+        .collect();
+    let init = initial_centered(&centered, dim, cfg.nx, cfg.ny, cfg.init, &mean);
+    let nodes = match cfg.trainer {
+        Trainer::Online => {
+            train_online(&centered, dim, cfg, &init, &mean, ONLINE_CUTOFF, progress)?
+        }
+        Trainer::Batch => train_batch(&centered, dim, cfg, init, &mean, progress)?,
+    };
+    Ok(Map {
+        nx: cfg.nx,
+        ny: cfg.ny,
+        dim,
+        nodes,
+    })
+}
+
+/// The map a training with `init` starts from (what [`train`] with 0 epochs returns).
+pub fn initial_map(
+    samples: &[f32],
+    dim: usize,
+    nx: usize,
+    ny: usize,
+    init: Init,
+) -> Result<Map, SomError> {
+    let n = check_samples(samples, dim)?;
+    check_grid(nx, ny)?;
+    let mean = mean(samples, dim, n);
+    let centered: Vec<f32> = samples
+        .chunks_exact(dim)
+        .flat_map(|x| x.iter().zip(&mean).map(|(v, m)| v - m))
+        .collect();
+    let mut nodes = initial_centered(&centered, dim, nx, ny, init, &mean);
+    for v in nodes.chunks_exact_mut(dim) {
+        for (c, m) in v.iter_mut().zip(&mean) {
+            *c += m;
+        }
+    }
+    Ok(Map { nx, ny, dim, nodes })
+}
+
+fn check_samples(samples: &[f32], dim: usize) -> Result<usize, SomError> {
+    if dim == 0 || !samples.len().is_multiple_of(dim) {
+        return Err(SomError::DimMismatch {
+            len: samples.len(),
+            dim,
+        });
+    }
+    if samples.is_empty() {
+        return Err(SomError::NoSamples);
+    }
+    if let Some(i) = samples.iter().position(|v| !v.is_finite()) {
+        return Err(SomError::NonFinite { index: i / dim });
+    }
+    Ok(samples.len() / dim)
+}
+
+fn check_grid(nx: usize, ny: usize) -> Result<(), SomError> {
+    match nx.checked_mul(ny) {
+        Some(n) if nx > 0 && ny > 0 && n <= u32::MAX as usize => Ok(()),
+        _ => Err(SomError::BadGrid { nx, ny }),
+    }
+}
+
+fn mean(samples: &[f32], dim: usize, n: usize) -> Vec<f32> {
+    let mut acc = vec![0f64; dim];
+    for x in samples.chunks_exact(dim) {
+        for (a, &v) in acc.iter_mut().zip(x) {
+            *a += v as f64;
+        }
+    }
+    acc.iter().map(|a| (a / n as f64) as f32).collect()
+}
+
+/// Initial model vectors (node-major) in the centred coordinates of `centered`.
+fn initial_centered(
+    centered: &[f32],
+    dim: usize,
+    nx: usize,
+    ny: usize,
+    init: Init,
+    mean: &[f32],
+) -> Vec<f32> {
+    let n_nodes = nx * ny;
+    match init {
+        // Zero in the caller's coordinates.
+        Init::Zero => (0..n_nodes).flat_map(|_| mean.iter().map(|m| -m)).collect(),
+        Init::Pca => {
+            let (v1, l1, v2, l2) = principal_plane(centered, dim);
+            let span = |i: usize, n: usize| {
+                if n < 2 {
+                    0.0
+                } else {
+                    -2.0 + 4.0 * i as f64 / (n - 1) as f64
+                }
+            };
+            let mut nodes = vec![0f32; n_nodes * dim];
+            for (id, v) in nodes.chunks_exact_mut(dim).enumerate() {
+                let a = span(id % nx, nx) * l1.sqrt();
+                let b = span(id / nx, ny) * l2.sqrt();
+                for d in 0..dim {
+                    v[d] = (a * v1[d] + b * v2[d]) as f32;
+                }
+            }
+            nodes
+        }
+    }
+}
+
+/// The first two principal directions and their variances of centred samples, by power
+/// iteration on the covariance (deterministic start, second one kept orthogonal to the
+/// first). A direction without variance comes back with λ = 0.
+fn principal_plane(centered: &[f32], dim: usize) -> (Vec<f64>, f64, Vec<f64>, f64) {
+    let n = (centered.len() / dim) as f64;
+    let mut cov = vec![0f64; dim * dim];
+    for x in centered.chunks_exact(dim) {
+        for a in 0..dim {
+            let xa = x[a] as f64;
+            let row = &mut cov[a * dim..(a + 1) * dim];
+            for (c, &xb) in row.iter_mut().zip(x) {
+                *c += xa * xb as f64;
+            }
+        }
+    }
+    for c in cov.iter_mut() {
+        *c /= n;
+    }
+    let (v1, l1) = power_iteration(&cov, dim, None);
+    let (v2, l2) = power_iteration(&cov, dim, Some(&v1));
+    (v1, l1, v2, l2)
+}
+
+fn power_iteration(cov: &[f64], dim: usize, ortho: Option<&[f64]>) -> (Vec<f64>, f64) {
+    let project = |v: &mut [f64]| {
+        if let Some(u) = ortho {
+            let p: f64 = v.iter().zip(u).map(|(a, b)| a * b).sum();
+            for (a, b) in v.iter_mut().zip(u) {
+                *a -= p * b;
+            }
+        }
+    };
+    let normalize = |v: &mut [f64]| -> bool {
+        let norm = v.iter().map(|a| a * a).sum::<f64>().sqrt();
+        if norm > 1e-300 {
+            v.iter_mut().for_each(|a| *a /= norm);
+            true
+        } else {
+            false
+        }
+    };
+    // A fixed, generic start vector (not orthogonal to anything in particular).
+    let mut rng = SplitMix64::new(0x5eed_0f9c);
+    let mut v: Vec<f64> = (0..dim).map(|_| rng.unit_f64() + 0.5).collect();
+    project(&mut v);
+    if !normalize(&mut v) {
+        return (vec![0.0; dim], 0.0);
+    }
+    let mut w = vec![0f64; dim];
+    for _ in 0..1000 {
+        for (a, wa) in w.iter_mut().enumerate() {
+            *wa = cov[a * dim..(a + 1) * dim]
+                .iter()
+                .zip(&v)
+                .map(|(c, x)| c * x)
+                .sum();
+        }
+        project(&mut w);
+        if !normalize(&mut w) {
+            return (vec![0.0; dim], 0.0);
+        }
+        let delta: f64 = w.iter().zip(&v).map(|(a, b)| (a - b).abs()).sum();
+        std::mem::swap(&mut v, &mut w);
+        if delta < 1e-12 {
+            break;
+        }
+    }
+    // Rayleigh quotient, and a fixed sign: the largest-magnitude component positive.
+    let lambda: f64 = (0..dim)
+        .map(|a| {
+            v[a] * cov[a * dim..(a + 1) * dim]
+                .iter()
+                .zip(&v)
+                .map(|(c, x)| c * x)
+                .sum::<f64>()
+        })
+        .sum::<f64>()
+        .max(0.0);
+    let big = v
+        .iter()
+        .cloned()
+        .fold(0.0f64, |m, a| if a.abs() > m.abs() { a } else { m });
+    if big < 0.0 {
+        v.iter_mut().for_each(|a| *a = -*a);
+    }
+    (v, lambda)
+}
+
+/// Tiny deterministic PRNG (SplitMix64) for the shuffles.
+struct SplitMix64(u64);
+
+impl SplitMix64 {
+    fn new(seed: u64) -> Self {
+        SplitMix64(seed)
+    }
+
+    fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in 0..n (multiply-shift; the bias is below 2⁻³² for any n < 2³²).
+    fn below(&mut self, n: usize) -> usize {
+        ((self.next_u64() as u128 * n as u128) >> 64) as usize
+    }
+
+    fn unit_f64(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// The Gaussian factor per grid distance: `g[d] = exp(−d² / 2σ²)` for d in 0..len.
+fn gaussian_table(sigma: f32, len: usize) -> Vec<f64> {
+    let s2 = 2.0 * sigma as f64 * sigma as f64;
+    (0..len).map(|d| (-((d * d) as f64) / s2).exp()).collect()
+}
+
+fn train_online(
+    xs: &[f32],
+    dim: usize,
+    cfg: &TrainConfig,
+    init: &[f32],
+    mean: &[f32],
+    cutoff: f32,
+    progress: &mut dyn FnMut(usize, usize) -> bool,
+) -> Result<Vec<f32>, SomError> {
+    let (nx, ny) = (cfg.nx, cfg.ny);
+    let n_nodes = nx * ny;
+    let zero = vec![0f32; dim];
+    let mut bl = Blocked::from_node_major(init, dim, &zero);
+    let mut order: Vec<u32> = (0..(xs.len() / dim) as u32).collect();
+    let mut rng = SplitMix64::new(cfg.seed);
+    let span = nx.max(ny);
+    let mut gx = vec![0f32; nx];
+    // Update factors of the current sample, node-major over all (padded) nodes; all zero
+    // between samples.
+    let mut h = vec![0f32; bl.n_blocks * LANES];
+    let mut dots = vec![0f32; bl.n_blocks * LANES];
+    let mut dots_next = vec![0f32; bl.n_blocks * LANES];
+    let xx: Vec<f32> = xs
+        .chunks_exact(dim)
+        .map(|x| x.iter().fold(0.0, |a, &v| crate::bmu::fmadd(v, v, a)))
+        .collect();
+    for t in 0..cfg.epochs {
+        for i in (1..order.len()).rev() {
+            order.swap(i, rng.below(i + 1));
+        }
+        let a = alpha(t, cfg.epochs);
+        let g: Vec<f32> = gaussian_table(sigma(t, cfg.epochs, nx, ny), span)
+            .into_iter()
+            .map(|v| v as f32)
+            .collect();
+        // Rows farther than `reach` from the BMU get factors below the cutoff.
+        let reach = g.iter().rposition(|&v| a * v >= cutoff).unwrap_or(0);
+        let sample = |s: u32| &xs[s as usize * dim..(s as usize + 1) * dim];
+        // `dots` holds x·m of the current sample with every node: from a full pass for the
+        // first sample of the epoch, then from the previous sample's update pass, which
+        // computes the next sample's dot products while the updated vectors are in
+        // registers (the map does not fit in L1: this saves a third of the traffic).
+        bl.dots_range(sample(order[0]), 0, bl.n_blocks, &mut dots);
+        for (pos, &s) in order.iter().enumerate() {
+            let x = sample(s);
+            let next = order.get(pos + 1).map(|&s2| sample(s2));
+            let bmu = bl.argmin_from_dots(&dots) as usize;
+            let (p, q) = (bmu % nx, bmu / nx);
+            for (i, v) in gx.iter_mut().enumerate() {
+                *v = g[i.abs_diff(p)];
+            }
+            let (j_lo, j_hi) = (q.saturating_sub(reach), (q + reach + 1).min(ny));
+            let g_min = g[p.max(nx - 1 - p)];
+            for j in j_lo..j_hi {
+                let aj = a * g[j.abs_diff(q)];
+                let row = h[j * nx..(j + 1) * nx].iter_mut().zip(&gx);
+                if aj * g_min >= cutoff {
+                    row.for_each(|(hv, &gi)| *hv = aj * gi);
+                } else {
+                    for (hv, &gi) in row {
+                        let v = aj * gi;
+                        *hv = if v >= cutoff { v } else { 0.0 };
+                    }
+                }
+            }
+            let (n_lo, n_hi) = (j_lo * nx, j_hi * nx);
+            let (b_lo, b_hi) = (n_lo / LANES, n_hi.div_ceil(LANES));
+            if let Some(xn) = next {
+                bl.dots_range(xn, 0, b_lo, &mut dots_next);
+            }
+            for b in b_lo..b_hi {
+                let hb: &[f32; LANES] = h[b * LANES..(b + 1) * LANES].try_into().unwrap();
+                if hb.iter().any(|&v| v > 0.0) {
+                    update_norms(&mut bl, b, hb, &dots, xx[s as usize]);
+                    match next {
+                        Some(xn) => {
+                            let o = &mut dots_next.as_chunks_mut::<LANES>().0[b];
+                            update_dots(&mut bl, b, hb, x, xn, o);
+                        }
+                        None => update_block(&mut bl, b, hb, x),
+                    }
+                } else if let Some(xn) = next {
+                    bl.dots_range(xn, b, b + 1, &mut dots_next);
+                }
+            }
+            if let Some(xn) = next {
+                bl.dots_range(xn, b_hi, bl.n_blocks, &mut dots_next);
+            }
+            h[n_lo..n_hi].fill(0.0);
+            std::mem::swap(&mut dots, &mut dots_next);
+        }
+        for b in 0..bl.n_blocks {
+            bl.refresh_norms(b);
+        }
+        if !progress(t + 1, cfg.epochs) {
+            return Err(SomError::Cancelled);
+        }
+    }
+    debug_assert_eq!(bl.n_nodes, n_nodes);
+    Ok(bl.to_node_major(mean))
+}
+
+/// m += h·(x − m) for the nodes of block `b` (h = 0 leaves a node bit-for-bit unchanged).
+#[inline(never)]
+fn update_block(bl: &mut Blocked, b: usize, h: &[f32; LANES], x: &[f32]) {
+    let stride = bl.dim * LANES;
+    let block = &mut bl.data[b * stride..(b + 1) * stride];
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+    // SAFETY: this build targets avx512f (the cfg above), so every CPU running it has it.
+    unsafe {
+        crate::bmu::simd::update_block_avx512(block, h, x)
+    };
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
+    for (col, &xd) in block.chunks_exact_mut(LANES).zip(x) {
+        let col: &mut [f32; LANES] = col.try_into().unwrap();
+        for k in 0..LANES {
+            col[k] = crate::bmu::fmadd(h[k], xd - col[k], col[k]);
+        }
+    }
+}
+
+/// [`update_block`], writing to `out` the dot products of the next sample `xn` with the
+/// updated vectors of block `b` (summed in four partial sums over d mod 4).
+#[inline(never)]
+fn update_dots(
+    bl: &mut Blocked,
+    b: usize,
+    h: &[f32; LANES],
+    x: &[f32],
+    xn: &[f32],
+    out: &mut [f32; LANES],
+) {
+    let stride = bl.dim * LANES;
+    let block = &mut bl.data[b * stride..(b + 1) * stride];
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+    // SAFETY: this build targets avx512f (the cfg above), so every CPU running it has it.
+    unsafe {
+        crate::bmu::simd::update_dots_avx512(block, h, x, xn, out)
+    };
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
+    {
+        use crate::bmu::fmadd;
+        let mut acc = [[0f32; LANES]; 4];
+        let full = x.len() / 4 * 4;
+        for (d, col) in block.chunks_exact_mut(LANES).enumerate() {
+            let r = if d < full { d % 4 } else { 0 };
+            let col: &mut [f32; LANES] = col.try_into().unwrap();
+            for k in 0..LANES {
+                let m = fmadd(h[k], x[d] - col[k], col[k]);
+                col[k] = m;
+                acc[r][k] = fmadd(xn[d], m, acc[r][k]);
+            }
+        }
+        *out = std::array::from_fn(|k| (acc[0][k] + acc[1][k]) + (acc[2][k] + acc[3][k]));
+    }
+}
+
+/// The norms of block `b` after [`update_block`], from the norms and dot products x·m
+/// before it: ‖m + h(x − m)‖² = (1−h)²‖m‖² + 2h(1−h)·x·m + h²‖x‖². Exact in real
+/// arithmetic; the rounding drift is reset by recomputing all norms every epoch.
+#[inline]
+fn update_norms(bl: &mut Blocked, b: usize, h: &[f32; LANES], dots: &[f32], xx: f32) {
+    use crate::bmu::fmadd;
+    // In place over the real nodes (padding keeps +∞).
+    let real = (bl.n_nodes - b * LANES).min(LANES);
+    let norms = &mut bl.norms[b * LANES..b * LANES + real];
+    for ((n, &d), &hk) in norms.iter_mut().zip(&dots[b * LANES..]).zip(h) {
+        let c = 1.0 - hk;
+        *n = fmadd(c * c, *n, fmadd(2.0 * hk * c, d, hk * hk * xx));
+    }
+}
+
+fn train_batch(
+    xs: &[f32],
+    dim: usize,
+    cfg: &TrainConfig,
+    mut nodes: Vec<f32>,
+    mean: &[f32],
+    progress: &mut dyn FnMut(usize, usize) -> bool,
+) -> Result<Vec<f32>, SomError> {
+    let (nx, ny) = (cfg.nx, cfg.ny);
+    let n_nodes = nx * ny;
+    let n = xs.len() / dim;
+    let zero = vec![0f32; dim];
+    // Per node: dim sums then the count, for the Gaussian passes.
+    let w = dim + 1;
+    let mut acc = vec![0f64; n_nodes * w];
+    let mut rows = vec![0f64; n_nodes * w];
+    let mut smooth = vec![0f64; n_nodes * w];
+    let mut bmus = vec![0u32; n];
+    for t in 0..cfg.epochs {
+        let bl = Blocked::from_node_major(&nodes, dim, &zero);
+        // Every BMU depends on its sample and the map only: the split does not matter.
+        bmus.par_chunks_mut(256)
+            .zip(xs.par_chunks(256 * dim))
+            .for_each(|(o, fr)| bl.bmus_into(fr, &zero, o));
+        acc.fill(0.0);
+        for (x, &b) in xs.chunks_exact(dim).zip(&bmus) {
+            let a = &mut acc[b as usize * w..(b as usize + 1) * w];
+            for (s, &v) in a.iter_mut().zip(x) {
+                *s += v as f64;
+            }
+            a[dim] += 1.0;
+        }
+        let g = gaussian_table(sigma(t, cfg.epochs, nx, ny), nx.max(ny));
+        let reach = g.iter().rposition(|&v| v >= BATCH_CUTOFF).unwrap_or(0);
+        // Rows: rows[j][i] = Σ_i' g(|i − i'|)·acc[j][i'] (nodes without samples add nothing).
+        rows.par_chunks_mut(nx * w)
+            .zip(acc.par_chunks(nx * w))
+            .for_each(|(out, src)| {
+                out.fill(0.0);
+                for i2 in 0..nx {
+                    let s = &src[i2 * w..(i2 + 1) * w];
+                    if s[dim] == 0.0 {
+                        continue;
+                    }
+                    for i in i2.saturating_sub(reach)..(i2 + reach + 1).min(nx) {
+                        let gi = g[i.abs_diff(i2)];
+                        for (o, &v) in out[i * w..(i + 1) * w].iter_mut().zip(s) {
+                            *o += gi * v;
+                        }
+                    }
+                }
+            });
+        // Columns: smooth[j] = Σ_j' g(|j − j'|)·rows[j'], one output row per task.
+        smooth
+            .par_chunks_mut(nx * w)
+            .enumerate()
+            .for_each(|(j, out)| {
+                out.fill(0.0);
+                for j2 in j.saturating_sub(reach)..(j + reach + 1).min(ny) {
+                    let gj = g[j.abs_diff(j2)];
+                    for (o, &v) in out.iter_mut().zip(&rows[j2 * nx * w..(j2 + 1) * nx * w]) {
+                        *o += gj * v;
+                    }
+                }
+            });
+        for (v, s) in nodes.chunks_exact_mut(dim).zip(smooth.chunks_exact(w)) {
+            if s[dim] > BATCH_MIN_WEIGHT {
+                for (m, &num) in v.iter_mut().zip(s) {
+                    *m = (num / s[dim]) as f32;
+                }
+            }
+        }
+        if !progress(t + 1, cfg.epochs) {
+            return Err(SomError::Cancelled);
+        }
+    }
+    for v in nodes.chunks_exact_mut(dim) {
+        for (c, m) in v.iter_mut().zip(mean) {
+            *c += m;
+        }
+    }
+    Ok(nodes)
+}
+
+/// Quantisation error: the mean distance ‖x − m_bmu‖ of `samples` (row-major, `map.dim`
+/// floats each) to their best-matching nodes; 0 for no samples.
+///
+/// # Panics
+/// If `samples.len()` is not a multiple of `map.dim`.
+pub fn quantization_error(map: &Map, samples: &[f32]) -> f32 {
+    if samples.is_empty() {
+        return 0.0;
+    }
+    let (_, dist) = BmuSearcher::new(map).bmus_with_dist(samples);
+    (dist.iter().map(|&d| d as f64).sum::<f64>() / dist.len() as f64) as f32
+}
+
+/// Topographic error: the share of `samples` whose best and second-best nodes are not
+/// 8-neighbours on the grid; 0 for no samples or a map of one node.
+///
+/// # Panics
+/// If `samples.len()` is not a multiple of `map.dim`.
+pub fn topographic_error(map: &Map, samples: &[f32]) -> f32 {
+    if samples.is_empty() || map.len() < 2 {
+        return 0.0;
+    }
+    let searcher = BmuSearcher::new(map);
+    let bad: usize = samples
+        .par_chunks(map.dim)
+        .filter(|x| {
+            let (a, b) = searcher.two_best(x);
+            let (ax, ay) = map.coords(a as usize);
+            let (bx, by) = map.coords(b as usize);
+            ax.abs_diff(bx).max(ay.abs_diff(by)) > 1
+        })
+        .count();
+    bad as f32 / (samples.len() / map.dim) as f32
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `k` Gaussian-ish clusters of `per` samples in `dim` dimensions.
+    fn clustered(k: usize, per: usize, dim: usize, spread: f32, seed: u64) -> Vec<f32> {
+        let mut rng = SplitMix64::new(seed);
+        let centers: Vec<f32> = (0..k * dim)
+            .map(|_| (rng.unit_f64() as f32 - 0.5) * 4.0)
+            .collect();
+        let mut out = Vec::with_capacity(k * per * dim);
+        for s in 0..k * per {
+            let c = &centers[(s % k) * dim..(s % k + 1) * dim];
+            for &cd in c {
+                let u: f32 = (0..4).map(|_| rng.unit_f64() as f32 - 0.5).sum();
+                out.push(cd + spread * u);
+            }
+        }
+        out
+    }
+
+    fn cfg(nx: usize, ny: usize, epochs: usize, trainer: Trainer, init: Init) -> TrainConfig {
+        TrainConfig {
+            nx,
+            ny,
+            epochs,
+            trainer,
+            init,
+            seed: 7,
+        }
+    }
+
+    fn no_progress() -> impl FnMut(usize, usize) -> bool {
+        |_, _| true
+    }
+
+    #[test]
+    fn default_grid_matches_the_paper() {
+        assert_eq!(default_grid(436), (21, 21));
+        assert_eq!(default_grid(0), (2, 2));
+        assert_eq!(default_grid(1), (2, 2));
+        assert_eq!(default_grid(100), (10, 10));
+        let (nx, ny) = default_grid(1000);
+        assert!((nx * ny).abs_diff(1000) < 40 && nx.abs_diff(ny) <= 1);
+        let c = TrainConfig::for_samples(436);
+        assert_eq!((c.nx, c.ny, c.epochs, c.seed), (21, 21, 1000, 0));
+        assert_eq!((c.trainer, c.init), (Trainer::Online, Init::Pca));
+    }
+
+    #[test]
+    fn schedules() {
+        assert_eq!(alpha(0, 1000), 0.8);
+        assert_eq!(alpha(999, 1000), 0.01);
+        assert!((sigma(0, 1000, 21, 21) - 10.5).abs() < 1e-6);
+        assert_eq!(sigma(999, 1000, 21, 21), 0.5);
+    }
+
+    #[test]
+    fn training_halves_the_initial_qe() {
+        let dim = 24;
+        let xs = clustered(6, 30, dim, 0.2, 1);
+        for trainer in [Trainer::Online, Trainer::Batch] {
+            for init in [Init::Zero, Init::Pca] {
+                if trainer == Trainer::Batch && init == Init::Zero {
+                    continue;
+                }
+                let c = cfg(8, 8, 60, trainer, init);
+                let m0 = initial_map(&xs, dim, 8, 8, init).unwrap();
+                let m = train(&xs, dim, &c, &mut no_progress()).unwrap();
+                let (q0, q) = (quantization_error(&m0, &xs), quantization_error(&m, &xs));
+                assert!(q <= 0.5 * q0, "{trainer:?}/{init:?}: QE {q0} -> {q}");
+                assert!(m.nodes.iter().all(|v| v.is_finite()));
+            }
+        }
+    }
+
+    #[test]
+    fn cutoff_does_not_change_qe() {
+        let dim = 48;
+        let xs = clustered(8, 25, dim, 0.3, 12);
+        let c = cfg(13, 13, 200, Trainer::Online, Init::Pca);
+        let n = xs.len() / dim;
+        let mean = mean(&xs, dim, n);
+        let centered: Vec<f32> = xs
+            .chunks_exact(dim)
+            .flat_map(|x| x.iter().zip(&mean).map(|(v, m)| v - m))
+            .collect();
+        let init = initial_centered(&centered, dim, c.nx, c.ny, Init::Pca, &mean);
+        // Training is chaotic (one different BMU early on gives another, equally good map),
+        // so compare the mean QE over seeds, whose spread is a few %.
+        let mean_qe = |cutoff| {
+            let runs = (0..4).map(|seed| {
+                let c = TrainConfig { seed, ..c };
+                let nodes =
+                    train_online(&centered, dim, &c, &init, &mean, cutoff, &mut no_progress());
+                quantization_error(
+                    &Map {
+                        nx: c.nx,
+                        ny: c.ny,
+                        dim,
+                        nodes: nodes.unwrap(),
+                    },
+                    &xs,
+                )
+            });
+            runs.sum::<f32>() / 4.0
+        };
+        let (exact, cut) = (mean_qe(0.0), mean_qe(ONLINE_CUTOFF));
+        assert!(
+            (exact - cut).abs() <= 0.01 * exact,
+            "QE {exact} exact, {cut} with cutoff"
+        );
+    }
+
+    #[test]
+    fn batch_refuses_a_zero_start() {
+        let xs = clustered(2, 5, 3, 0.1, 1);
+        let c = cfg(3, 3, 5, Trainer::Batch, Init::Zero);
+        assert_eq!(
+            train(&xs, 3, &c, &mut no_progress()),
+            Err(SomError::ZeroInitBatch)
+        );
+    }
+
+    #[test]
+    fn zero_epochs_give_the_initial_map() {
+        let xs = clustered(3, 10, 5, 0.1, 2);
+        for init in [Init::Zero, Init::Pca] {
+            let m = train(
+                &xs,
+                5,
+                &cfg(4, 3, 0, Trainer::Online, init),
+                &mut no_progress(),
+            );
+            let m0 = initial_map(&xs, 5, 4, 3, init).unwrap();
+            let m = m.unwrap();
+            for (a, b) in m.nodes.iter().zip(&m0.nodes) {
+                assert!((a - b).abs() < 1e-5);
+            }
+        }
+        let z = initial_map(&xs, 5, 4, 3, Init::Zero).unwrap();
+        assert!(z.nodes.iter().all(|&v| v.abs() < 1e-6));
+    }
+
+    #[test]
+    fn pca_init_spans_the_main_axis() {
+        // Points on a line along (1, 2, 0) plus a little (0, 0, 1): PC1 is the line.
+        let xs: Vec<f32> = (0..50)
+            .flat_map(|i| {
+                let t = i as f32 / 49.0 - 0.5;
+                [1.0 + t, 2.0 * t, 0.05 * ((i % 2) as f32 - 0.5)]
+            })
+            .collect();
+        let m = initial_map(&xs, 3, 5, 2, Init::Pca).unwrap();
+        let (first, last) = (m.node(0), m.node(4));
+        let dir: Vec<f32> = first.iter().zip(last).map(|(a, b)| b - a).collect();
+        // Along x the grid moves along ±(1, 2, 0)/√5, over ±2 std of the line's spread.
+        assert!(
+            dir[2].abs() < 1e-2 && (dir[1] / dir[0] - 2.0).abs() < 1e-2,
+            "{dir:?}"
+        );
+        let std = (1.0f32 / 12.0 * 5.0).sqrt(); // uniform over a segment of length √5
+        let len = dir.iter().map(|v| v * v).sum::<f32>().sqrt();
+        assert!((len - 4.0 * std).abs() < 0.05 * len, "{len}");
+        assert!(dir[0] > 0.0);
+    }
+
+    #[test]
+    fn online_is_deterministic_for_a_seed() {
+        let xs = clustered(4, 20, 10, 0.3, 3);
+        let c = cfg(6, 5, 30, Trainer::Online, Init::Pca);
+        let a = train(&xs, 10, &c, &mut no_progress()).unwrap();
+        let b = train(&xs, 10, &c, &mut no_progress()).unwrap();
+        assert_eq!(a, b);
+        let other = train(&xs, 10, &TrainConfig { seed: 8, ..c }, &mut no_progress()).unwrap();
+        assert_ne!(a, other);
+    }
+
+    #[test]
+    fn batch_is_deterministic_across_thread_counts() {
+        let xs = clustered(5, 300, 16, 0.3, 4);
+        let c = cfg(9, 7, 25, Trainer::Batch, Init::Pca);
+        let run = |threads| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| train(&xs, 16, &c, &mut no_progress()).unwrap())
+        };
+        let one = run(1);
+        let two = run(2);
+        let bits = |m: &Map| m.nodes.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&one), bits(&two));
+        assert_eq!(bits(&one), bits(&run(3)));
+    }
+
+    #[test]
+    fn cancel_stops_the_training() {
+        let xs = clustered(2, 10, 4, 0.1, 5);
+        for trainer in [Trainer::Online, Trainer::Batch] {
+            let mut calls = Vec::new();
+            let r = train(
+                &xs,
+                4,
+                &cfg(4, 4, 100, trainer, Init::Pca),
+                &mut |done, total| {
+                    calls.push((done, total));
+                    done < 3
+                },
+            );
+            assert_eq!(r, Err(SomError::Cancelled));
+            assert_eq!(calls, vec![(1, 100), (2, 100), (3, 100)]);
+        }
+    }
+
+    #[test]
+    fn bad_inputs_are_errors() {
+        let c = cfg(3, 3, 1, Trainer::Online, Init::Pca);
+        let mut p = no_progress();
+        assert_eq!(train(&[], 3, &c, &mut p), Err(SomError::NoSamples));
+        assert_eq!(
+            train(&[1.0; 7], 3, &c, &mut p),
+            Err(SomError::DimMismatch { len: 7, dim: 3 })
+        );
+        assert_eq!(
+            train(&[1.0; 6], 0, &c, &mut p),
+            Err(SomError::DimMismatch { len: 6, dim: 0 })
+        );
+        assert_eq!(
+            train(&[1.0; 6], 3, &TrainConfig { nx: 0, ..c }, &mut p),
+            Err(SomError::BadGrid { nx: 0, ny: 3 })
+        );
+        assert_eq!(
+            train(&[1.0, 2.0, f32::NAN, 0.0, 0.0, 0.0], 3, &c, &mut p),
+            Err(SomError::NonFinite { index: 0 })
+        );
+    }
+
+    #[test]
+    fn a_single_sample_and_tiny_grids_work() {
+        let x = [0.5f32, -1.0, 2.0];
+        for trainer in [Trainer::Online, Trainer::Batch] {
+            for (nx, ny) in [(1, 1), (1, 5), (2, 2)] {
+                let m = train(
+                    &x,
+                    3,
+                    &cfg(nx, ny, 20, trainer, Init::Pca),
+                    &mut no_progress(),
+                );
+                let m = m.unwrap();
+                assert!(quantization_error(&m, &x) < 1e-3, "{trainer:?} {nx}x{ny}");
+                assert!(topographic_error(&m, &x) <= 1.0);
+            }
+        }
+    }
+
+    /// Points on a 2-D sheet embedded in 12-D, and on a 1-D curve.
+    fn sheet_and_curve() -> (Vec<f32>, Vec<f32>) {
+        let dim = 12;
+        let mut rng = SplitMix64::new(9);
+        let basis: Vec<f32> = (0..2 * dim).map(|_| rng.unit_f64() as f32 - 0.5).collect();
+        let mut sheet = Vec::new();
+        for _ in 0..400 {
+            let (u, v) = (rng.unit_f64() as f32, rng.unit_f64() as f32);
+            for d in 0..dim {
+                sheet.push(3.0 * (u * basis[d] + v * basis[dim + d]));
+            }
+        }
+        // A helix turn and a half (radius 1, rise 0.5 per radian), linearly embedded.
+        let basis3: Vec<f32> = (0..3 * dim).map(|_| rng.unit_f64() as f32 - 0.5).collect();
+        let mut curve = Vec::new();
+        for s in 0..300 {
+            let t = s as f32 / 299.0 * 3.0 * std::f32::consts::PI;
+            let p = [t.cos(), t.sin(), 0.5 * t];
+            for d in 0..dim {
+                curve.push((0..3).map(|k| p[k] * basis3[k * dim + d]).sum::<f32>() * 2.0);
+            }
+        }
+        (sheet, curve)
+    }
+
+    #[test]
+    fn topographic_error_is_low_on_a_sheet_and_a_curve() {
+        let (sheet, curve) = sheet_and_curve();
+        for trainer in [Trainer::Online, Trainer::Batch] {
+            let m = train(
+                &sheet,
+                12,
+                &cfg(10, 10, 100, trainer, Init::Pca),
+                &mut no_progress(),
+            );
+            let te = topographic_error(&m.unwrap(), &sheet);
+            assert!(te < 0.1, "sheet {trainer:?}: TE {te}");
+            let m = train(
+                &curve,
+                12,
+                &cfg(10, 10, 100, trainer, Init::Pca),
+                &mut no_progress(),
+            );
+            let te = topographic_error(&m.unwrap(), &curve);
+            assert!(te < 0.15, "curve {trainer:?}: TE {te}");
+        }
+    }
+
+    /// The paper workload: 436 samples × 48 dims, 21 × 21 nodes, 1000 epochs. Run with
+    /// `cargo test --release -p motionmap-daemon --lib som::tests::paper_workload -- --ignored --nocapture`.
+    #[test]
+    #[ignore]
+    fn paper_workload() {
+        let xs = clustered(12, 37, 48, 0.3, 11);
+        let xs = &xs[..436 * 48];
+        for (trainer, init) in [
+            (Trainer::Online, Init::Pca),
+            (Trainer::Online, Init::Zero),
+            (Trainer::Batch, Init::Pca),
+        ] {
+            let c = TrainConfig {
+                trainer,
+                init,
+                ..TrainConfig::for_samples(436)
+            };
+            let t = std::time::Instant::now();
+            let m = train(xs, 48, &c, &mut no_progress()).unwrap();
+            let dt = t.elapsed().as_secs_f64();
+            eprintln!(
+                "{trainer:?}/{init:?}: {dt:.3} s, QE {:.4}, TE {:.4} ({} threads)",
+                quantization_error(&m, xs),
+                topographic_error(&m, xs),
+                rayon::current_num_threads()
+            );
+        }
     }
 }

@@ -1,0 +1,628 @@
+//! Pure renderings of daemon replies: the CLI's `--json` shapes and its human text.
+//!
+//! Every `*_json` function returns the exact JSON document scripts rely on (extra fields
+//! may be added, the documented ones never renamed); every `*_text` function returns
+//! lines, each ending with `'\n'`.
+
+use serde_json::{Value, json};
+
+use motionmap_proto::{
+    Event, FileInfo, FileState, Grid, LocateReply, RetrainProgress, SearchReply, StatusReply, event,
+};
+
+/// `"indexed"`, `"pending"`, `"failed"` (or `"unknown"` for an unset state).
+pub fn state_name(state: FileState) -> &'static str {
+    match state {
+        FileState::Indexed => "indexed",
+        FileState::Pending => "pending",
+        FileState::Failed => "failed",
+        FileState::Unspecified => "unknown",
+    }
+}
+
+/// `"file_indexed"`, `"file_failed"`, `"file_removed"`, `"generation"`, `"scan_settled"`
+/// (or `"unknown"`).
+pub fn event_kind_name(kind: event::Kind) -> &'static str {
+    match kind {
+        event::Kind::FileIndexed => "file_indexed",
+        event::Kind::FileFailed => "file_failed",
+        event::Kind::FileRemoved => "file_removed",
+        event::Kind::Generation => "generation",
+        event::Kind::ScanSettled => "scan_settled",
+        event::Kind::Unspecified => "unknown",
+    }
+}
+
+/// An `f32` as the JSON number with the same shortest decimal form (`0.1`, not
+/// `0.10000000149011612`); NaN and infinities become `null`.
+pub fn f32_value(x: f32) -> Value {
+    if !x.is_finite() {
+        return Value::Null;
+    }
+    let shortest: f64 = x.to_string().parse().unwrap_or(f64::from(x));
+    json!(shortest)
+}
+
+/// `{"nx": .., "ny": ..}`; a missing grid (no map yet) is `{"nx": 0, "ny": 0}`.
+pub fn grid_json(grid: Option<&Grid>) -> Value {
+    let (nx, ny) = grid.map_or((0, 0), |g| (g.nx, g.ny));
+    json!({ "nx": nx, "ny": ny })
+}
+
+/// `status --json`.
+pub fn status_json(status: &StatusReply) -> Value {
+    json!({
+        "files_indexed": status.files_indexed,
+        "files_pending": status.files_pending,
+        "files_failed": status.files_failed,
+        "frames": status.frames,
+        "samples": status.samples,
+        "generation": status.generation,
+        "grid": grid_json(status.grid.as_ref()),
+        "staleness": status.staleness,
+        "training": status.training,
+        "archive": status.archive,
+        "version": status.version,
+    })
+}
+
+/// One element of `files --json`.
+pub fn file_json(file: &FileInfo) -> Value {
+    let error = if file.error.is_empty() {
+        Value::Null
+    } else {
+        Value::String(file.error.clone())
+    };
+    json!({
+        "path": file.path,
+        "frames": file.frames,
+        "state": state_name(file.state()),
+        "error": error,
+        "frame_time": file.frame_time,
+    })
+}
+
+/// `files --json`: a list.
+pub fn files_json(files: &[FileInfo]) -> Value {
+    Value::Array(files.iter().map(file_json).collect())
+}
+
+/// `search --json`.
+pub fn search_json(reply: &SearchReply) -> Value {
+    let segments: Vec<Value> = reply
+        .segments
+        .iter()
+        .map(|s| json!({ "file": s.file, "start": s.start, "end": s.end }))
+        .collect();
+    let expanded: Vec<Value> = reply.expanded.iter().map(|set| json!(set.nodes)).collect();
+    json!({
+        "generation": reply.generation,
+        "files": reply.files,
+        "segments": segments,
+        "total": reply.total,
+        "expanded": expanded,
+    })
+}
+
+/// `locate --json`.
+pub fn locate_json(reply: &LocateReply) -> Value {
+    json!({
+        "generation": reply.generation,
+        "node": reply.node,
+        "x": reply.x,
+        "y": reply.y,
+    })
+}
+
+/// `retrain --json`: the final figures (with `--wait`, the message with `done` set) or
+/// the acknowledgement that training started.
+pub fn progress_json(progress: &RetrainProgress) -> Value {
+    json!({
+        "generation": progress.generation,
+        "samples": progress.samples,
+        "grid": grid_json(progress.grid.as_ref()),
+        "quantization_error": f32_value(progress.quantization_error),
+        "topographic_error": f32_value(progress.topographic_error),
+        "seconds": progress.seconds,
+        "done": progress.done,
+        "epoch": progress.epoch,
+        "epochs": progress.epochs,
+        "stage": progress.stage,
+    })
+}
+
+/// `export`, `map`, `icon`, `trajectory --json`: the file written.
+pub fn written_json(path: &str, bytes: u64) -> Value {
+    json!({ "path": path, "bytes": bytes })
+}
+
+/// `watch --json`: one line per event.
+pub fn event_json(event: &Event) -> Value {
+    json!({
+        "kind": event_kind_name(event.kind()),
+        "file": event.file,
+        "message": event.message,
+        "generation": event.generation,
+    })
+}
+
+fn plural(n: u64, one: &str, many: &str) -> String {
+    if n == 1 {
+        format!("{n} {one}")
+    } else {
+        format!("{n} {many}")
+    }
+}
+
+fn grid_text(grid: Option<&Grid>) -> String {
+    let (nx, ny) = grid.map_or((0, 0), |g| (g.nx, g.ny));
+    format!("{nx}x{ny}")
+}
+
+/// `status`: one aligned `name  value` line per figure.
+pub fn status_text(status: &StatusReply) -> String {
+    let map = if status.generation == 0 {
+        "none trained yet".to_string()
+    } else {
+        format!(
+            "generation {}, {} grid",
+            status.generation,
+            grid_text(status.grid.as_ref())
+        )
+    };
+    let mut rows: Vec<(&str, String)> = Vec::new();
+    if !status.archive.is_empty() {
+        rows.push(("archive", status.archive.clone()));
+    }
+    if !status.version.is_empty() {
+        rows.push(("version", status.version.clone()));
+    }
+    rows.push((
+        "files",
+        format!(
+            "{} indexed, {} pending, {} failed",
+            status.files_indexed, status.files_pending, status.files_failed
+        ),
+    ));
+    rows.push(("frames", status.frames.to_string()));
+    rows.push(("samples", status.samples.to_string()));
+    rows.push(("map", map));
+    rows.push((
+        "staleness",
+        format!(
+            "{} since the last training",
+            plural(status.staleness, "sample", "samples")
+        ),
+    ));
+    rows.push((
+        "training",
+        if status.training { "yes" } else { "no" }.into(),
+    ));
+    rows.iter()
+        .map(|(name, value)| format!("{name:<10} {value}\n"))
+        .collect()
+}
+
+/// `files`: `state  frames  path  error` aligned, then a count line. `total` is the
+/// number of matching files on the server (more than listed when the list was cut).
+pub fn files_text(files: &[FileInfo], total: u64) -> String {
+    let frames_width = files
+        .iter()
+        .map(|f| f.frames.to_string().len())
+        .max()
+        .unwrap_or(1)
+        .max("frames".len());
+    let path_width = files
+        .iter()
+        .map(|f| f.path.chars().count())
+        .max()
+        .unwrap_or(0);
+    let mut out = String::new();
+    for f in files {
+        let line = format!(
+            "{:<7}  {:>frames_width$}  {:<path_width$}  {}",
+            state_name(f.state()),
+            f.frames,
+            f.path,
+            f.error.split_whitespace().collect::<Vec<_>>().join(" "),
+        );
+        out.push_str(line.trim_end());
+        out.push('\n');
+    }
+    let shown = files.len() as u64;
+    if shown < total {
+        out.push_str(&format!("{shown} of {total} files\n"));
+    } else {
+        out.push_str(&format!("{}\n", plural(shown, "file", "files")));
+    }
+    out
+}
+
+/// `search`: a header line `generation G: N segments in F files`, then one aligned line
+/// per segment `file  start-end  (N frames)`.
+pub fn search_text(reply: &SearchReply) -> String {
+    let shown = reply.segments.len() as u64;
+    let total = reply.total.max(shown);
+    let mut out = format!(
+        "generation {}: {} in {}",
+        reply.generation,
+        plural(total, "segment", "segments"),
+        plural(reply.files, "file", "files"),
+    );
+    if shown < total {
+        out.push_str(&format!(" (showing {shown})"));
+    }
+    out.push('\n');
+    let ranges: Vec<String> = reply
+        .segments
+        .iter()
+        .map(|s| format!("{}-{}", s.start, s.end))
+        .collect();
+    let file_width = reply
+        .segments
+        .iter()
+        .map(|s| s.file.chars().count())
+        .max()
+        .unwrap_or(0);
+    let range_width = ranges.iter().map(String::len).max().unwrap_or(0);
+    for (segment, range) in reply.segments.iter().zip(&ranges) {
+        let frames = u64::from(segment.end.saturating_sub(segment.start)) + 1;
+        out.push_str(&format!(
+            "{:<file_width$}  {range:>range_width$}  ({})\n",
+            segment.file,
+            plural(frames, "frame", "frames"),
+        ));
+    }
+    out
+}
+
+/// `locate`: `generation G: node N (x X, y Y)`.
+pub fn locate_text(reply: &LocateReply) -> String {
+    format!(
+        "generation {}: node {} (x {}, y {})\n",
+        reply.generation, reply.node, reply.x, reply.y
+    )
+}
+
+/// `retrain`: the final figures once `done`, else the acknowledgement that training
+/// started.
+pub fn progress_text(progress: &RetrainProgress) -> String {
+    if progress.done {
+        return format!(
+            "generation {}: {} map of {}, quantization error {:.4}, topographic error {:.4}, {:.1} s\n",
+            progress.generation,
+            grid_text(progress.grid.as_ref()),
+            plural(progress.samples, "sample", "samples"),
+            progress.quantization_error,
+            progress.topographic_error,
+            progress.seconds,
+        );
+    }
+    let mut out = String::from("retrain started");
+    let mut details = Vec::new();
+    if !progress.stage.is_empty() && progress.stage != "started" {
+        details.push(progress.stage.clone());
+    }
+    if progress.epochs > 0 {
+        details.push(plural(u64::from(progress.epochs), "epoch", "epochs"));
+    }
+    if !details.is_empty() {
+        out.push_str(": ");
+        out.push_str(&details.join(", "));
+    }
+    out.push_str("; `motionmap watch` reports the new generation\n");
+    out
+}
+
+/// `export`, `map`, `icon`, `trajectory`: `wrote PATH (N bytes)`.
+pub fn written_text(path: &str, bytes: u64) -> String {
+    format!("wrote {path} ({})\n", plural(bytes, "byte", "bytes"))
+}
+
+/// `watch`: one line per event, the kind first.
+pub fn event_text(event: &Event) -> String {
+    let message = event
+        .message
+        .split_whitespace()
+        .collect::<Vec<_>>()
+        .join(" ");
+    let (kind, mut detail) = match event.kind() {
+        event::Kind::FileIndexed => ("indexed", event.file.clone()),
+        event::Kind::FileFailed => ("failed", event.file.clone()),
+        event::Kind::FileRemoved => ("removed", event.file.clone()),
+        event::Kind::Generation => ("generation", event.generation.to_string()),
+        event::Kind::ScanSettled => ("settled", String::new()),
+        event::Kind::Unspecified => ("event", event.file.clone()),
+    };
+    if !message.is_empty() {
+        if detail.is_empty() {
+            detail = message;
+        } else {
+            detail = format!("{detail}: {message}");
+        }
+    }
+    format!("{kind:<10} {detail}").trim_end().to_string() + "\n"
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use motionmap_proto::{NodeSet, Segment};
+
+    fn status() -> StatusReply {
+        StatusReply {
+            files_indexed: 120,
+            files_pending: 3,
+            files_failed: 1,
+            frames: 98765,
+            samples: 436,
+            generation: 3,
+            grid: Some(Grid { nx: 21, ny: 20 }),
+            staleness: 12,
+            training: false,
+            archive: "/takes".into(),
+            version: "0.1.0".into(),
+        }
+    }
+
+    #[test]
+    fn status_json_has_the_documented_fields() {
+        let v = status_json(&status());
+        assert_eq!(v["files_indexed"], 120);
+        assert_eq!(v["files_pending"], 3);
+        assert_eq!(v["files_failed"], 1);
+        assert_eq!(v["frames"], 98765);
+        assert_eq!(v["samples"], 436);
+        assert_eq!(v["generation"], 3);
+        assert_eq!(v["grid"], json!({"nx": 21, "ny": 20}));
+        assert_eq!(v["staleness"], 12);
+        assert_eq!(v["training"], false);
+        let empty = status_json(&StatusReply::default());
+        assert_eq!(empty["grid"], json!({"nx": 0, "ny": 0}));
+        assert_eq!(empty["generation"], 0);
+    }
+
+    #[test]
+    fn status_text_is_aligned() {
+        let text = status_text(&status());
+        assert!(text.contains("files      120 indexed, 3 pending, 1 failed\n"));
+        assert!(text.contains("map        generation 3, 21x20 grid\n"));
+        assert!(text.contains("staleness  12 samples since the last training\n"));
+        let none = status_text(&StatusReply::default());
+        assert!(none.contains("map        none trained yet\n"));
+        assert!(!none.contains("archive"));
+    }
+
+    fn files() -> Vec<FileInfo> {
+        vec![
+            FileInfo {
+                path: "walk/walk01.bvh".into(),
+                frames: 1200,
+                state: FileState::Indexed as i32,
+                error: String::new(),
+                frame_time: 1.0 / 120.0,
+            },
+            FileInfo {
+                path: "bad.bvh".into(),
+                frames: 0,
+                state: FileState::Failed as i32,
+                error: "line 3: expected ROOT\n".into(),
+                frame_time: 0.0,
+            },
+            FileInfo {
+                path: "new.bvh".into(),
+                frames: 0,
+                state: FileState::Pending as i32,
+                error: String::new(),
+                frame_time: 0.0,
+            },
+        ]
+    }
+
+    #[test]
+    fn files_json_is_a_list_with_states_and_errors() {
+        let v = files_json(&files());
+        let list = v.as_array().unwrap();
+        assert_eq!(list.len(), 3);
+        assert_eq!(list[0]["path"], "walk/walk01.bvh");
+        assert_eq!(list[0]["frames"], 1200);
+        assert_eq!(list[0]["state"], "indexed");
+        assert_eq!(list[0]["error"], Value::Null);
+        assert_eq!(list[1]["state"], "failed");
+        assert_eq!(list[1]["error"], "line 3: expected ROOT\n");
+        assert_eq!(list[2]["state"], "pending");
+        let unknown = FileInfo {
+            state: 42,
+            ..FileInfo::default()
+        };
+        assert_eq!(file_json(&unknown)["state"], "unknown");
+        assert_eq!(files_json(&[]), json!([]));
+    }
+
+    #[test]
+    fn files_text_aligns_columns_and_counts() {
+        let text = files_text(&files(), 3);
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines[0], "indexed    1200  walk/walk01.bvh");
+        assert_eq!(
+            lines[1],
+            "failed        0  bad.bvh          line 3: expected ROOT"
+        );
+        assert_eq!(lines[2], "pending       0  new.bvh");
+        assert_eq!(lines[3], "3 files");
+        assert!(files_text(&files()[..1], 10).ends_with("1 of 10 files\n"));
+    }
+
+    fn search() -> SearchReply {
+        SearchReply {
+            generation: 3,
+            files: 2,
+            segments: vec![
+                Segment {
+                    file: "walk/walk01.bvh".into(),
+                    start: 120,
+                    end: 245,
+                },
+                Segment {
+                    file: "run.bvh".into(),
+                    start: 7,
+                    end: 7,
+                },
+            ],
+            expanded: vec![
+                NodeSet {
+                    nodes: vec![4, 5, 25],
+                },
+                NodeSet { nodes: vec![30] },
+            ],
+            total: 2,
+        }
+    }
+
+    #[test]
+    fn search_json_has_segments_and_expanded_sets() {
+        let v = search_json(&search());
+        assert_eq!(v["generation"], 3);
+        assert_eq!(v["files"], 2);
+        assert_eq!(v["total"], 2);
+        assert_eq!(
+            v["segments"],
+            json!([
+                {"file": "walk/walk01.bvh", "start": 120, "end": 245},
+                {"file": "run.bvh", "start": 7, "end": 7},
+            ])
+        );
+        assert_eq!(v["expanded"], json!([[4, 5, 25], [30]]));
+        let empty = search_json(&SearchReply::default());
+        assert_eq!(empty["segments"], json!([]));
+        assert_eq!(empty["expanded"], json!([]));
+    }
+
+    #[test]
+    fn search_text_has_a_header_and_aligned_segments() {
+        let text = search_text(&search());
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines[0], "generation 3: 2 segments in 2 files");
+        assert_eq!(lines[1], "walk/walk01.bvh  120-245  (126 frames)");
+        assert_eq!(lines[2], "run.bvh              7-7  (1 frame)");
+        let mut cut = search();
+        cut.total = 40;
+        cut.files = 1;
+        assert!(search_text(&cut).starts_with("generation 3: 40 segments in 1 file (showing 2)\n"));
+        assert_eq!(
+            search_text(&SearchReply {
+                generation: 1,
+                ..SearchReply::default()
+            }),
+            "generation 1: 0 segments in 0 files\n"
+        );
+    }
+
+    #[test]
+    fn locate_renders() {
+        let reply = LocateReply {
+            generation: 2,
+            node: 57,
+            x: 15,
+            y: 2,
+        };
+        assert_eq!(
+            locate_json(&reply),
+            json!({"generation": 2, "node": 57, "x": 15, "y": 2})
+        );
+        assert_eq!(locate_text(&reply), "generation 2: node 57 (x 15, y 2)\n");
+    }
+
+    #[test]
+    fn progress_renders_final_figures() {
+        let done = RetrainProgress {
+            epoch: 100,
+            epochs: 100,
+            done: true,
+            generation: 4,
+            samples: 436,
+            grid: Some(Grid { nx: 21, ny: 21 }),
+            quantization_error: 0.1,
+            topographic_error: 0.03,
+            seconds: 12.25,
+            stage: "done".into(),
+        };
+        let v = progress_json(&done);
+        assert_eq!(v["generation"], 4);
+        assert_eq!(v["samples"], 436);
+        assert_eq!(v["grid"], json!({"nx": 21, "ny": 21}));
+        assert_eq!(v["quantization_error"], json!(0.1));
+        assert_eq!(v["topographic_error"], json!(0.03));
+        assert_eq!(v["seconds"], json!(12.25));
+        assert_eq!(v["done"], true);
+        assert_eq!(
+            progress_text(&done),
+            "generation 4: 21x21 map of 436 samples, quantization error 0.1000, topographic error 0.0300, 12.2 s\n"
+        );
+        let started = RetrainProgress {
+            epochs: 1000,
+            stage: "sampling".into(),
+            ..RetrainProgress::default()
+        };
+        assert_eq!(
+            progress_text(&started),
+            "retrain started: sampling, 1000 epochs; `motionmap watch` reports the new generation\n"
+        );
+        assert_eq!(progress_json(&started)["done"], false);
+        let ack = RetrainProgress {
+            stage: "started".into(),
+            ..RetrainProgress::default()
+        };
+        assert_eq!(
+            progress_text(&ack),
+            "retrain started; `motionmap watch` reports the new generation\n"
+        );
+        assert_eq!(f32_value(f32::NAN), Value::Null, "NaN is not a JSON number");
+    }
+
+    #[test]
+    fn written_renders() {
+        assert_eq!(
+            written_json("out.bvh", 1234),
+            json!({"path": "out.bvh", "bytes": 1234})
+        );
+        assert_eq!(written_text("map.png", 1), "wrote map.png (1 byte)\n");
+    }
+
+    #[test]
+    fn events_render_as_lines() {
+        let indexed = Event {
+            kind: event::Kind::FileIndexed as i32,
+            file: "a.bvh".into(),
+            message: String::new(),
+            generation: 3,
+        };
+        assert_eq!(
+            event_json(&indexed),
+            json!({"kind": "file_indexed", "file": "a.bvh", "message": "", "generation": 3})
+        );
+        assert_eq!(event_text(&indexed), "indexed    a.bvh\n");
+        let failed = Event {
+            kind: event::Kind::FileFailed as i32,
+            file: "b.bvh".into(),
+            message: "line 2:\n expected HIERARCHY".into(),
+            generation: 3,
+        };
+        assert_eq!(
+            event_text(&failed),
+            "failed     b.bvh: line 2: expected HIERARCHY\n"
+        );
+        let generation = Event {
+            kind: event::Kind::Generation as i32,
+            generation: 5,
+            ..Event::default()
+        };
+        assert_eq!(event_text(&generation), "generation 5\n");
+        let settled = Event {
+            kind: event::Kind::ScanSettled as i32,
+            ..Event::default()
+        };
+        assert_eq!(event_text(&settled), "settled\n");
+        assert_eq!(event_json(&settled)["kind"], "scan_settled");
+    }
+}

@@ -1,0 +1,188 @@
+//! The daemon's configuration: one definition read from flags, `MOTIONMAP_*` environment
+//! variables and an optional TOML file (flags and environment win over the file).
+
+use clap::Parser;
+use serde::Deserialize;
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+
+/// motionmapd: indexes a folder of BVH takes by posture and serves searches over gRPC and
+/// a web page.
+#[derive(Debug, Clone, Default, Parser, Deserialize)]
+#[command(name = "motionmapd", version, about)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct Config {
+    /// Folder of BVH takes to index and watch (recursively).
+    #[arg(long, env = "MOTIONMAP_ARCHIVE")]
+    pub archive: Option<PathBuf>,
+    /// Index database file [default: motionmap.redb in the working directory].
+    #[arg(long, env = "MOTIONMAP_DB")]
+    pub db: Option<PathBuf>,
+    /// gRPC address [default: 127.0.0.1:50051]; port 0 picks a free port.
+    #[arg(long, env = "MOTIONMAP_LISTEN")]
+    pub listen: Option<SocketAddr>,
+    /// Web UI address [default: 127.0.0.1:50080]; port 0 picks a free port.
+    #[arg(long, env = "MOTIONMAP_HTTP")]
+    pub http: Option<SocketAddr>,
+    /// TOML file with any of these settings (kebab-case keys).
+    #[arg(long, env = "MOTIONMAP_CONFIG")]
+    #[serde(skip)]
+    pub config: Option<PathBuf>,
+    /// Write a small synthetic archive into --archive first if it holds no takes.
+    #[arg(long, env = "MOTIONMAP_DEMO")]
+    #[serde(default)]
+    pub demo: bool,
+    /// Epochs for map training [default: 1000].
+    #[arg(long, env = "MOTIONMAP_EPOCHS")]
+    pub epochs: Option<usize>,
+    /// Trainer for map training: online (the paper's) or batch [default: online].
+    #[arg(long, env = "MOTIONMAP_TRAINER")]
+    pub trainer: Option<String>,
+    /// Samples wanted for the first map [default: about one per 75 frames].
+    #[arg(long, env = "MOTIONMAP_TARGET_SAMPLES")]
+    pub target_samples: Option<usize>,
+    /// Seed for training.
+    #[arg(long, env = "MOTIONMAP_SEED")]
+    pub seed: Option<u64>,
+    /// Quiet time in milliseconds before a changed take counts as settled [default: 250].
+    #[arg(long, env = "MOTIONMAP_SETTLE_MS")]
+    pub settle_ms: Option<u64>,
+    /// Do not train the first map automatically.
+    #[arg(long, env = "MOTIONMAP_NO_AUTO_TRAIN")]
+    #[serde(default)]
+    pub no_auto_train: bool,
+    /// Log filter (tracing syntax, e.g. `info` or `motionmap_daemon=debug`) [default: info].
+    #[arg(long, env = "MOTIONMAP_LOG")]
+    pub log: Option<String>,
+}
+
+/// A bad configuration, naming the file or setting.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("config file {path}: {message}")]
+    File { path: String, message: String },
+    #[error("{0}")]
+    Invalid(String),
+}
+
+impl Config {
+    /// Flags and environment, merged over the config file they name (if any).
+    pub fn load() -> Result<Config, ConfigError> {
+        Config::parse().with_file()
+    }
+
+    /// Merges the TOML file named by `config` under the values already set.
+    pub fn with_file(self) -> Result<Config, ConfigError> {
+        let Some(path) = self.config.clone() else {
+            return self.validated();
+        };
+        let file = Config::from_toml_file(&path)?;
+        Config {
+            archive: self.archive.or(file.archive),
+            db: self.db.or(file.db),
+            listen: self.listen.or(file.listen),
+            http: self.http.or(file.http),
+            config: self.config,
+            demo: self.demo || file.demo,
+            epochs: self.epochs.or(file.epochs),
+            trainer: self.trainer.or(file.trainer),
+            target_samples: self.target_samples.or(file.target_samples),
+            seed: self.seed.or(file.seed),
+            settle_ms: self.settle_ms.or(file.settle_ms),
+            no_auto_train: self.no_auto_train || file.no_auto_train,
+            log: self.log.or(file.log),
+        }
+        .validated()
+    }
+
+    fn from_toml_file(path: &Path) -> Result<Config, ConfigError> {
+        let err = |message: String| ConfigError::File {
+            path: path.display().to_string(),
+            message,
+        };
+        let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
+        toml::from_str(&text).map_err(|e| err(e.to_string()))
+    }
+
+    fn validated(self) -> Result<Config, ConfigError> {
+        if self.archive.is_none() {
+            return Err(ConfigError::Invalid(
+                "no archive: pass --archive DIR (or MOTIONMAP_ARCHIVE, or archive = \"DIR\" in the config file)".into(),
+            ));
+        }
+        if let Some(t) = &self.trainer {
+            if t != "online" && t != "batch" {
+                return Err(ConfigError::Invalid(format!(
+                    "trainer `{t}`: expected online or batch"
+                )));
+            }
+        }
+        Ok(self)
+    }
+
+    /// The database path with its default.
+    pub fn db_path(&self) -> PathBuf {
+        self.db
+            .clone()
+            .unwrap_or_else(|| PathBuf::from("motionmap.redb"))
+    }
+
+    /// The gRPC address with its default.
+    pub fn listen_addr(&self) -> SocketAddr {
+        self.listen
+            .unwrap_or_else(|| ([127, 0, 0, 1], 50051).into())
+    }
+
+    /// The web UI address with its default.
+    pub fn http_addr(&self) -> SocketAddr {
+        self.http.unwrap_or_else(|| ([127, 0, 0, 1], 50080).into())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn flags_win_over_the_file_and_unknown_keys_are_refused() {
+        let dir = std::env::temp_dir().join(format!("mm-config-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("c.toml");
+        std::fs::write(
+            &path,
+            "archive = \"/a\"\nepochs = 10\nlisten = \"127.0.0.1:9\"\n",
+        )
+        .unwrap();
+        let c = Config::try_parse_from(["motionmapd", "--epochs", "20", "--config"])
+            .map(|_| ())
+            .is_err();
+        assert!(c, "--config needs a value");
+        let cfg = Config::try_parse_from([
+            "motionmapd",
+            "--epochs",
+            "20",
+            "--config",
+            path.to_str().unwrap(),
+        ])
+        .unwrap()
+        .with_file()
+        .unwrap();
+        assert_eq!(cfg.epochs, Some(20));
+        assert_eq!(cfg.archive, Some(PathBuf::from("/a")));
+        assert_eq!(cfg.listen_addr(), "127.0.0.1:9".parse().unwrap());
+        assert_eq!(cfg.http_addr(), "127.0.0.1:50080".parse().unwrap());
+
+        std::fs::write(&path, "archive = \"/a\"\nepoch = 10\n").unwrap();
+        let e = Config::try_parse_from(["motionmapd", "--config", path.to_str().unwrap()])
+            .unwrap()
+            .with_file()
+            .unwrap_err();
+        assert!(e.to_string().contains("unknown field `epoch`"), "{e}");
+        let e = Config::try_parse_from(["motionmapd"])
+            .unwrap()
+            .with_file()
+            .unwrap_err();
+        assert!(e.to_string().contains("--archive"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

@@ -1,0 +1,507 @@
+//! End-to-end: a real `motionmapd` on a temporary archive and ephemeral ports, driven through
+//! the client library and the real `motionmap` CLI.
+
+use motionmap_client::Client;
+use motionmap_daemon::bvh;
+use motionmap_daemon::synth::{self, Action, Clip, Rig, TakeSpec};
+use motionmap_proto as pb;
+use motionmap_tests::{Daemon, shared_takes, temp_dir, workspace_bin};
+use serde_json::Value;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+/// Polls `status` until `done` holds (panics with the daemon log after `secs`).
+async fn wait_for(
+    client: &Client,
+    daemon: &Daemon,
+    secs: u64,
+    what: &str,
+    done: impl Fn(&pb::StatusReply) -> bool,
+) -> pb::StatusReply {
+    let deadline = Instant::now() + Duration::from_secs(secs);
+    loop {
+        if let Ok(s) = client.status().await {
+            if done(&s) {
+                return s;
+            }
+            if Instant::now() > deadline {
+                panic!("timed out waiting for {what}: {s:?}\n{}", daemon.log_text());
+            }
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+}
+
+async fn connect(daemon: &Daemon) -> Client {
+    Client::connect(&daemon.url).await.expect("connect")
+}
+
+/// Runs the CLI and returns its parsed `--json` output.
+fn cli_json(daemon: &Daemon, args: &[&str]) -> Value {
+    let out = std::process::Command::new(workspace_bin("motionmap"))
+        .args(["--server", &daemon.url, "--json"])
+        .args(args)
+        .output()
+        .expect("run motionmap");
+    assert!(
+        out.status.success(),
+        "motionmap {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+        panic!(
+            "motionmap {args:?}: not JSON ({e}): {}",
+            String::from_utf8_lossy(&out.stdout)
+        )
+    })
+}
+
+/// Runs the CLI expecting failure; returns stderr.
+fn cli_fails(daemon: &Daemon, args: &[&str]) -> String {
+    let out = std::process::Command::new(workspace_bin("motionmap"))
+        .args(["--server", &daemon.url])
+        .args(args)
+        .output()
+        .expect("run motionmap");
+    assert!(!out.status.success(), "motionmap {args:?} should fail");
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+fn copy_shared_takes(to: &Path) -> usize {
+    let files = shared_takes().expect("shared takes");
+    for f in &files {
+        std::fs::copy(f, to.join(f.file_name().unwrap())).unwrap();
+    }
+    files.len()
+}
+
+fn synth_take(path: &Path, clips: &[(Action, usize)], rig: Rig, seed: u64) {
+    let spec = TakeSpec {
+        seed,
+        ..TakeSpec::new(
+            rig,
+            clips
+                .iter()
+                .map(|&(action, frames)| Clip { action, frames })
+                .collect(),
+        )
+    };
+    // Written under another name and renamed, as a capture tool would finish a take.
+    let part = path.with_extension("part");
+    std::fs::write(&part, synth::take(&spec)).unwrap();
+    std::fs::rename(&part, path).unwrap();
+}
+
+fn search_req(keys: &[u32]) -> pb::SearchRequest {
+    pb::SearchRequest {
+        keys: keys.to_vec(),
+        ..Default::default()
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn shared_takes_are_indexed_searched_and_cut() {
+    if shared_takes().is_none() {
+        return;
+    }
+    let dir = temp_dir("e2e-shared");
+    let archive = dir.join("archive");
+    std::fs::create_dir_all(&archive).unwrap();
+    let daemon = Daemon::start(&archive, &dir.join("index.redb"), &["--epochs", "300"]);
+    let client = connect(&daemon).await;
+    // Dropped in while the daemon runs.
+    let n = copy_shared_takes(&archive) as u64;
+    let status = wait_for(&client, &daemon, 180, "indexing and the first map", |s| {
+        s.files_indexed == n && s.generation >= 1
+    })
+    .await;
+    assert_eq!(status.frames, 31_914);
+    assert!(status.samples > 50, "{status:?}");
+    let grid = status.grid.unwrap();
+    assert!(grid.nx >= 2 && grid.ny >= 2);
+
+    // status --json carries the documented fields.
+    let s = cli_json(&daemon, &["status"]);
+    for field in [
+        "files_indexed",
+        "files_pending",
+        "files_failed",
+        "frames",
+        "samples",
+        "generation",
+        "grid",
+        "staleness",
+    ] {
+        assert!(s.get(field).is_some(), "status --json lacks {field}: {s}");
+    }
+    assert_eq!(s["files_indexed"], n);
+
+    // Query by example: the nodes at 30 % and 70 % of a take, then search for them.
+    let take = "dataset-1_walk_normal_001.bvh";
+    let frames = client
+        .list_files(take, 0, 1000)
+        .await
+        .unwrap()
+        .files
+        .first()
+        .expect("the walk take is listed")
+        .frames as u32;
+    let (f30, f70) = (frames * 3 / 10, frames * 7 / 10);
+    let a = client.locate(take, f30).await.unwrap();
+    let b = client.locate(take, f70).await.unwrap();
+    let cli_loc = cli_json(
+        &daemon,
+        &["locate", "--file", take, "--frame", &f30.to_string()],
+    );
+    assert_eq!(cli_loc["node"], a.node);
+    assert_eq!(cli_loc["x"], a.node % grid.nx);
+    assert_eq!(cli_loc["y"], a.node / grid.nx);
+
+    let found = client.search(search_req(&[a.node, b.node])).await.unwrap();
+    let own = found
+        .segments
+        .iter()
+        .find(|s| s.file == take && s.start <= f30 && f30 <= s.end)
+        .unwrap_or_else(|| panic!("the take's own segment is missing: {found:?}"));
+    assert!(found.files >= 1 && found.files as usize <= found.segments.len());
+    let keys = format!("{},{}", a.node, b.node);
+    let cli = cli_json(&daemon, &["search", "--keys", &keys]);
+    assert_eq!(cli["generation"], found.generation);
+    assert_eq!(cli["files"], found.files);
+    let cli_segments: Vec<(String, u64, u64)> = cli["segments"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| {
+            (
+                s["file"].as_str().unwrap().to_string(),
+                s["start"].as_u64().unwrap(),
+                s["end"].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    let lib_segments: Vec<(String, u64, u64)> = found
+        .segments
+        .iter()
+        .map(|s| (s.file.clone(), s.start as u64, s.end as u64))
+        .collect();
+    assert_eq!(cli_segments, lib_segments);
+
+    // Cut the segment through both paths; it parses with the right frame count and the
+    // frame data of the original take.
+    let bytes = client
+        .export_segment(take, own.start, own.end)
+        .await
+        .unwrap();
+    let cut = bvh::parse(&bytes).unwrap();
+    assert_eq!(cut.frames as u32, own.end - own.start + 1);
+    let original = bvh::parse_file(&archive.join(take)).unwrap();
+    assert_eq!(cut.frame(0), original.frame(own.start as usize));
+    let out = dir.join("cut.bvh");
+    let j = cli_json(
+        &daemon,
+        &[
+            "export",
+            "--file",
+            take,
+            "--start",
+            &own.start.to_string(),
+            "--end",
+            &own.end.to_string(),
+            "-o",
+            out.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(j["bytes"].as_u64().unwrap() as usize, bytes.len());
+    assert_eq!(std::fs::read(&out).unwrap(), bytes);
+
+    // Bad requests get clear errors.
+    let e = client
+        .search(search_req(&[grid.nx * grid.ny + 5]))
+        .await
+        .unwrap_err();
+    assert!(e.to_string().contains("unknown node"), "{e}");
+    let e = client.locate("no-such.bvh", 0).await.unwrap_err();
+    assert!(e.to_string().starts_with("not found"), "{e}");
+    let e = client.locate(take, frames + 10).await.unwrap_err();
+    assert!(e.to_string().contains("out of range"), "{e}");
+    let err = cli_fails(&daemon, &["search", "--keys", "1", "--threshold", "-1"]);
+    assert_eq!(err.lines().count(), 1, "{err}");
+
+    // Retrain through the CLI; old keys then fail with the current generation named.
+    let r = cli_json(
+        &daemon,
+        &["retrain", "--wait", "--epochs", "100", "--grid", "12x10"],
+    );
+    assert_eq!(r["generation"], found.generation + 1, "{r}");
+    for field in [
+        "samples",
+        "grid",
+        "quantization_error",
+        "topographic_error",
+        "seconds",
+    ] {
+        assert!(r.get(field).is_some(), "retrain --json lacks {field}: {r}");
+    }
+    let mut stale = search_req(&[a.node]);
+    stale.generation = found.generation;
+    let e = client.search(stale).await.unwrap_err();
+    assert!(
+        e.to_string()
+            .contains(&format!("generation {}", found.generation + 1)),
+        "{e}"
+    );
+    let s = client.status().await.unwrap();
+    assert_eq!(s.grid.unwrap(), pb::Grid { nx: 12, ny: 10 });
+
+    // A clean shutdown on SIGTERM.
+    assert!(daemon.terminate().success());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn takes_added_changed_renamed_deleted_and_broken_while_running() {
+    let dir = temp_dir("e2e-churn");
+    let archive = dir.join("archive");
+    std::fs::create_dir_all(archive.join("cmu")).unwrap();
+    let base = [
+        (Action::Walk, 240),
+        (Action::Sit, 200),
+        (Action::Wave, 160),
+        (Action::Kick, 150),
+    ];
+    for (i, rig) in [Rig::Cmu, Rig::Bandai, Rig::Mixamo].into_iter().enumerate() {
+        let mut clips = base.to_vec();
+        clips.rotate_left(i);
+        synth_take(
+            &archive.join(format!("base_{i}.bvh")),
+            &clips,
+            rig,
+            i as u64,
+        );
+    }
+    let daemon = Daemon::start(&archive, &dir.join("index.redb"), &["--epochs", "200"]);
+    let client = connect(&daemon).await;
+    wait_for(&client, &daemon, 120, "the first map", |s| {
+        s.files_indexed == 3 && s.generation == 1
+    })
+    .await;
+
+    // Added: searchable on the current map without a retrain.
+    let landed = archive.join("cmu/new.bvh");
+    let t0 = Instant::now();
+    synth_take(
+        &landed,
+        &[(Action::Reach, 120), (Action::Lie, 180)],
+        Rig::Cmu,
+        9,
+    );
+    wait_for(&client, &daemon, 30, "the new take", |s| {
+        s.files_indexed == 4
+    })
+    .await;
+    eprintln!("new take searchable after {:?}", t0.elapsed());
+    let end = client.locate("cmu/new.bvh", 299).await.unwrap();
+    let start = client.locate("cmu/new.bvh", 0).await.unwrap();
+    assert_eq!(start.generation, 1);
+    let found = client
+        .search(search_req(&[start.node, end.node]))
+        .await
+        .unwrap();
+    assert!(
+        found
+            .segments
+            .iter()
+            .any(|s| s.file == "cmu/new.bvh" && s.start == 0 && s.end == 299),
+        "{found:?}"
+    );
+    let status = client.status().await.unwrap();
+    assert!(
+        status.staleness > 0,
+        "new samples make the map stale: {status:?}"
+    );
+
+    // Changed: re-indexed with its new length.
+    synth_take(
+        &landed,
+        &[(Action::Reach, 120), (Action::Lie, 280)],
+        Rig::Cmu,
+        9,
+    );
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
+        let f = client.list_files("cmu/new.bvh", 0, 10).await.unwrap();
+        if f.files.first().is_some_and(|f| f.frames == 400) {
+            break;
+        }
+        assert!(Instant::now() < deadline, "not re-indexed: {f:?}");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    client.locate("cmu/new.bvh", 399).await.unwrap();
+
+    // Broken: reported with file and line; the rest keep serving.
+    std::fs::write(
+        archive.join("broken.bvh"),
+        "HIERARCHY\nROOT Hips\n{\n  OFFSET 0 zero 0\n",
+    )
+    .unwrap();
+    wait_for(&client, &daemon, 30, "the broken take", |s| {
+        s.files_failed == 1
+    })
+    .await;
+    let files = cli_json(&daemon, &["files"]);
+    let broken = files
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|f| f["path"] == "broken.bvh")
+        .expect("broken take listed");
+    assert_eq!(broken["state"], "failed");
+    let error = broken["error"].as_str().unwrap();
+    assert!(
+        error.starts_with("broken.bvh:4:") && error.contains("`zero`"),
+        "{error}"
+    );
+    client.search(search_req(&[start.node])).await.unwrap();
+
+    // Renamed: same content under a new name is moved, not re-indexed.
+    std::fs::rename(archive.join("base_0.bvh"), archive.join("cmu/renamed.bvh")).unwrap();
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
+        let all = client.list_all_files("").await.unwrap();
+        let paths: Vec<&str> = all.iter().map(|f| f.path.as_str()).collect();
+        if paths.contains(&"cmu/renamed.bvh") && !paths.contains(&"base_0.bvh") {
+            break;
+        }
+        assert!(Instant::now() < deadline, "rename not seen: {paths:?}");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    assert!(daemon.log_text().matches("indexed").count() >= 1);
+    client.locate("cmu/renamed.bvh", 10).await.unwrap();
+
+    // Deleted: gone from files and from every search.
+    std::fs::remove_file(&landed).unwrap();
+    wait_for(&client, &daemon, 30, "the deletion", |s| {
+        s.files_indexed == 3
+    })
+    .await;
+    let found = client
+        .search(search_req(&[start.node, end.node]))
+        .await
+        .unwrap();
+    assert!(
+        found.segments.iter().all(|s| s.file != "cmu/new.bvh"),
+        "{found:?}"
+    );
+    let e = client.locate("cmu/new.bvh", 0).await.unwrap_err();
+    assert!(e.to_string().starts_with("not found"), "{e}");
+
+    // The index survives a restart unchanged.
+    let before = client.list_all_files("").await.unwrap();
+    assert!(daemon.terminate().success());
+    let daemon = Daemon::start(&archive, &dir.join("index.redb"), &["--epochs", "200"]);
+    let client = connect(&daemon).await;
+    let s = client.status().await.unwrap();
+    assert_eq!((s.generation, s.files_indexed, s.files_failed), (1, 3, 1));
+    assert_eq!(client.list_all_files("").await.unwrap(), before);
+    drop(daemon);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn kill9_during_indexing_and_retrain_loses_and_doubles_nothing() {
+    if shared_takes().is_none() {
+        return;
+    }
+    let dir = temp_dir("e2e-kill");
+    let archive = dir.join("archive");
+    std::fs::create_dir_all(&archive).unwrap();
+    let n = copy_shared_takes(&archive) as u64;
+    let db = dir.join("index.redb");
+    let flags = ["--epochs", "200"];
+
+    // Killed in the middle of the first scan.
+    let daemon = Daemon::start(&archive, &db, &flags);
+    let client = connect(&daemon).await;
+    wait_for(&client, &daemon, 120, "some takes indexed", |s| {
+        s.files_indexed >= 20
+    })
+    .await;
+    let partial = client.status().await.unwrap();
+    daemon.kill9();
+    assert!(
+        partial.files_indexed < n,
+        "indexing finished before the kill: {partial:?}"
+    );
+
+    let daemon = Daemon::start(&archive, &db, &flags);
+    let client = connect(&daemon).await;
+    let s = wait_for(&client, &daemon, 180, "recovery", |s| {
+        s.files_indexed == n && s.generation >= 1 && !s.training
+    })
+    .await;
+    assert_eq!(s.frames, 31_914);
+    let files = client.list_all_files("").await.unwrap();
+    assert_eq!(files.len() as u64, n, "no take lost or doubled");
+    assert!(
+        files
+            .iter()
+            .all(|f| f.state == pb::FileState::Indexed as i32)
+    );
+
+    // The same archive indexed from scratch gives the same samples and searches.
+    let clean = Daemon::start(&archive, &dir.join("clean.redb"), &flags);
+    let clean_client = connect(&clean).await;
+    let c = wait_for(&clean_client, &clean, 180, "the clean rebuild", |s| {
+        s.files_indexed == n && s.generation >= 1 && !s.training
+    })
+    .await;
+    assert_eq!((c.samples, c.frames, c.grid), (s.samples, s.frames, s.grid));
+    for frame in [5, 40, 90] {
+        let take = "dataset-1_kick_normal_001.bvh";
+        let a = client.locate(take, frame).await.unwrap();
+        let b = clean_client.locate(take, frame).await.unwrap();
+        assert_eq!(a.node, b.node, "same map from the same samples and seed");
+        let x = client.search(search_req(&[a.node])).await.unwrap();
+        let y = clean_client.search(search_req(&[b.node])).await.unwrap();
+        assert_eq!(x.segments, y.segments);
+    }
+    drop(clean);
+
+    // Killed in the middle of a retrain: the old generation still serves after restart.
+    let mut progress = client
+        .retrain(pb::RetrainRequest {
+            epochs: 20_000,
+            ..Default::default()
+        })
+        .await
+        .unwrap();
+    let first = progress.message().await.unwrap();
+    assert!(first.is_some());
+    wait_for(&client, &daemon, 30, "the retrain to run", |s| s.training).await;
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    daemon.kill9();
+    let daemon = Daemon::start(&archive, &db, &flags);
+    let client = connect(&daemon).await;
+    let after = client.status().await.unwrap();
+    assert_eq!(
+        after.generation, s.generation,
+        "the interrupted generation never landed"
+    );
+    assert_eq!(after.files_indexed, n);
+    assert_eq!(after.samples, s.samples);
+    let a = client
+        .locate("dataset-1_kick_normal_001.bvh", 40)
+        .await
+        .unwrap();
+    assert!(
+        !client
+            .search(search_req(&[a.node]))
+            .await
+            .unwrap()
+            .segments
+            .is_empty()
+    );
+    drop(daemon);
+    let _ = std::fs::remove_dir_all(&dir);
+}

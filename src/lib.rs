@@ -65,6 +65,8 @@ pub struct Daemon {
     child: std::process::Child,
     /// `http://127.0.0.1:PORT` of the gRPC service.
     pub url: String,
+    /// `http://127.0.0.1:PORT` of the web UI and its JSON API.
+    pub http: String,
     /// Where the daemon's log goes.
     pub log: PathBuf,
 }
@@ -124,9 +126,14 @@ impl Daemon {
             .split_whitespace()
             .find_map(|w| w.strip_prefix("grpc="))
             .expect("grpc address");
+        let http = line
+            .split_whitespace()
+            .find_map(|w| w.strip_prefix("http="))
+            .expect("http address");
         Daemon {
             child,
             url: format!("http://{grpc}"),
+            http: format!("http://{http}"),
             log,
         }
     }

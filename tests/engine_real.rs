@@ -147,3 +147,46 @@ fn sample_selection_equals_the_brute_force_scan() {
     }
     assert_eq!(fast.sources(), brute.as_slice());
 }
+
+#[test]
+fn a_trained_21x21_map_of_the_shared_takes_meets_its_quality_bounds() {
+    use motionmap_daemon::som::{self, Init, TrainConfig, Trainer};
+    let Some(takes) = takes() else { return };
+    let input: Vec<(u32, &[f32])> = takes
+        .iter()
+        .enumerate()
+        .map(|(i, t)| (i as u32, t.vectors.as_slice()))
+        .collect();
+    let eps = samples::eps_for_target(pose::DIM, &input, 436);
+    let set = samples::select(pose::DIM, eps, &input);
+    let x = set.vectors();
+    for (trainer, init) in [
+        (Trainer::Online, Init::Pca),
+        (Trainer::Online, Init::Zero),
+        (Trainer::Batch, Init::Pca),
+    ] {
+        let cfg = TrainConfig {
+            nx: 21,
+            ny: 21,
+            epochs: 1000,
+            trainer,
+            init,
+            seed: 1,
+        };
+        let start = som::initial_map(x, pose::DIM, 21, 21, init).unwrap();
+        let t = std::time::Instant::now();
+        let map = som::train(x, pose::DIM, &cfg, &mut |_, _| true).unwrap();
+        let secs = t.elapsed().as_secs_f64();
+        let (qe0, qe, te) = (
+            som::quantization_error(&start, x),
+            som::quantization_error(&map, x),
+            som::topographic_error(&map, x),
+        );
+        eprintln!(
+            "{trainer:?}/{init:?}: {} samples, QE {qe0:.4} -> {qe:.4}, TE {te:.4}, {secs:.2}s",
+            set.len()
+        );
+        assert!(qe <= 0.5 * qe0, "{trainer:?}/{init:?}: QE {qe0} -> {qe}");
+        assert!(te < 0.2, "{trainer:?}/{init:?}: TE {te}");
+    }
+}

@@ -690,6 +690,24 @@ mod tests {
     }
 
     #[test]
+    fn transport_failures_are_told_apart_from_daemon_errors() {
+        let url = "http://127.0.0.1:9";
+        let daemon = tonic::Status::unavailable("index is being rebuilt");
+        assert!(matches!(
+            ClientError::from_status(daemon, url),
+            ClientError::Status(_)
+        ));
+        let broken: Box<dyn StdError + Send + Sync> =
+            Box::new(std::io::Error::from(std::io::ErrorKind::BrokenPipe));
+        let local = tonic::Status::from_error(broken);
+        let err = ClientError::from_status(local, url);
+        assert_eq!(
+            err.to_string(),
+            "lost the connection to motionmapd at http://127.0.0.1:9: the connection was closed (did motionmapd stop?)"
+        );
+    }
+
+    #[test]
     fn refused_connections_say_so() {
         let io = std::io::Error::from(std::io::ErrorKind::ConnectionRefused);
         let err = ClientError::Connect {

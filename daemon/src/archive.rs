@@ -133,6 +133,8 @@ pub struct Serving {
     pub files: BTreeMap<String, FileRecord>,
     pub paths: HashMap<u32, String>,
     pub generation: Option<Generation>,
+    /// Takes seen but still being written (not in the store yet).
+    pub pending: std::collections::BTreeSet<String>,
 }
 
 impl Serving {
@@ -468,6 +470,17 @@ impl Archive {
 
     /// Looks at one take (relative path): indexes it if new or changed, removes it if gone.
     pub fn index_path(&self, rel: &str) -> Result<Outcome> {
+        let outcome = self.index_path_inner(rel)?;
+        let mut s = self.serving_mut();
+        if outcome == Outcome::Unsettled && !s.files.contains_key(rel) {
+            s.pending.insert(rel.to_string());
+        } else if outcome != Outcome::Unsettled {
+            s.pending.remove(rel);
+        }
+        Ok(outcome)
+    }
+
+    fn index_path_inner(&self, rel: &str) -> Result<Outcome> {
         let abs = self.root.join(rel);
         if self.relative(&abs).as_deref() != Some(rel) {
             return Ok(Outcome::Ignored);
@@ -619,6 +632,7 @@ impl Archive {
             t.push((id, false));
         }
         let mut s = self.serving_mut();
+        s.pending.remove(rel);
         if let Some(g) = s.generation.as_mut() {
             g.index.remove_file(id);
             g.bmus.remove(&id);
@@ -692,6 +706,7 @@ impl Archive {
             t.push((id, true));
         }
         let mut s = self.serving_mut();
+        s.pending.remove(rel);
         if let (Some(g), Some((gid, b))) = (s.generation.as_mut(), bmus) {
             debug_assert_eq!(g.record.id, gid);
             g.index.add_file(id, &b);
@@ -722,6 +737,7 @@ impl Archive {
             t.push((record.id, false));
         }
         let mut s = self.serving_mut();
+        s.pending.remove(rel);
         s.files.remove(rel);
         s.paths.remove(&record.id);
         if let Some(g) = s.generation.as_mut() {
@@ -753,6 +769,7 @@ impl Archive {
     pub fn status(&self) -> Status {
         let s = self.serving();
         let mut st = Status::default();
+        st.files_pending += s.pending.len() as u64;
         for f in s.files.values() {
             match f.state {
                 FileState::Indexed => {
@@ -774,6 +791,33 @@ impl Archive {
         drop(w);
         st.training = self.training.lock().ok().and_then(|t| t.clone());
         st
+    }
+
+    /// A page of the archive's takes (indexed, failed and pending) whose path contains
+    /// `filter`, in path order, with the number of matching takes.
+    pub fn list(&self, filter: &str, offset: usize, limit: usize) -> (Vec<FileRecord>, usize) {
+        let s = self.serving();
+        let pending = s.pending.iter().map(|p| FileRecord {
+            id: u32::MAX,
+            path: p.clone(),
+            size: 0,
+            mtime_ns: 0,
+            hash: 0,
+            state: FileState::Pending,
+            frames: 0,
+            frame_time: 0.0,
+            error: None,
+        });
+        let mut all: Vec<FileRecord> = s
+            .files
+            .values()
+            .filter(|f| f.path.contains(filter))
+            .cloned()
+            .chain(pending.filter(|f| f.path.contains(filter)))
+            .collect();
+        all.sort_by(|a, b| a.path.cmp(&b.path));
+        let total = all.len();
+        (all.into_iter().skip(offset).take(limit).collect(), total)
     }
 
     /// Node of a file's frame on the current generation (query by example).

@@ -12,6 +12,7 @@ pub mod bmu;
 pub mod bvh;
 pub mod cluster;
 pub mod config;
+pub mod http;
 pub mod index;
 pub mod pose;
 pub mod render;

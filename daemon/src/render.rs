@@ -21,8 +21,9 @@
 //! knows nothing of the floor: the figure's lowest point stands on it).
 //!
 //! **Maps.** An `nx × ny` grid of `cell`-pixel squares (node `y * nx + x` at column `x`,
-//! row `y` from the top). Each cluster is tinted with its own light colour (hues spaced by
-//! the golden angle in label order), deeper where more frames fall when counts are given;
+//! row `y` from the top). Each cluster is tinted with a light colour from a palette of 12
+//! hues, chosen so that touching regions differ, deeper where more frames fall when counts
+//! are given;
 //! thick dark lines separate 4-neighbours of different labels; the paper's border (ridge)
 //! nodes carry a small grey dot; each cluster's icon node shows the front view of its model
 //! vector. [`map_png_with_marks`] also shades chosen nodes (e.g. a key's expanded set).
@@ -31,9 +32,11 @@
 //! the lattice of `((nx−1)k+1) × ((ny−1)k+1)` actual-or-virtual nodes, whose model vectors
 //! are bilinear interpolations of the four surrounding actual nodes (the paper interpolates
 //! joint quaternions spherically; our vectors are positions, so the interpolation is
-//! linear, as SPEC §2 says). Every frame goes to its nearest lattice node, found exactly
-//! by the blocked, vectorised [`BmuSearcher`] over the whole lattice (6561 nodes for a
-//! 21 × 21 map at k = 4: a 2000-frame take takes a few milliseconds). The take is drawn as a
+//! linear, as SPEC §2 says). Every frame goes to its nearest lattice node: the blocked,
+//! vectorised [`BmuSearcher`] scans the whole lattice (6561 nodes for a 21 × 21 map at
+//! k = 4: a 2000-frame take in some tens of milliseconds), then exact distances to the
+//! lattice neighbours correct the near-ties its ranking formula can misorder by rounding
+//! (so the answer is the exact nearest node up to float rounding). The take is drawn as a
 //! polyline through those nodes over a paler map, its colour running from deep blue (first
 //! frame, marked by a ring) to orange (last frame, marked by a square).
 
@@ -42,14 +45,18 @@ use std::str::FromStr;
 use glam::Vec3;
 use rayon::prelude::*;
 use tiny_skia::{
-    Color, FillRule, LineCap, LineJoin, Paint, Path, PathBuilder, Pixmap, PixmapPaint, Rect,
-    Stroke, Transform,
+    Color, FillRule, LineCap, LineJoin, Paint, Path, PathBuilder, PixmapPaint, Rect, Stroke,
+    Transform,
 };
 
 use crate::bmu::BmuSearcher;
 use crate::cluster::Clustering;
 use crate::pose::{self, BONES, DIM, POINTS, Point};
 use crate::som::Map;
+
+/// The pixmap type of the `*_pixmap` functions (premultiplied RGBA8), re-exported so that
+/// callers need not depend on tiny-skia to name it.
+pub use tiny_skia::Pixmap;
 
 /// Largest picture side, in pixels.
 pub const MAX_SIDE: u32 = 4096;
@@ -554,11 +561,68 @@ fn check_clustering(map: &Map, c: &Clustering) -> Result<(), RenderError> {
     Ok(())
 }
 
-/// Light tint of cluster `label`; `t` in 0..1 deepens it (more frames).
-fn cluster_tint(label: u32, t: f32, faded: bool) -> [f32; 3] {
-    let hue = (label as f32 * 137.508 + 200.0) % 360.0;
+/// Hues of the region tints, in the order they are handed out (30° apart, successive ones
+/// far apart).
+const HUES: usize = 12;
+
+fn palette_hue(i: usize) -> f32 {
+    ((i * 150 + 200) % 360) as f32
+}
+
+/// Palette index of every cluster: a greedy colouring of the clusters' adjacency
+/// (4-neighbour nodes of different labels), in label order, each cluster taking the hue
+/// farthest from those of its already coloured neighbours (ties: the least used hue, then
+/// palette order), so that touching regions differ in colour.
+fn cluster_hues(map: &Map, labels: &[u32]) -> Vec<usize> {
+    let k = labels.iter().max().map_or(0, |&m| m as usize + 1);
+    let mut adjacent = vec![Vec::new(); k];
+    for y in 0..map.ny {
+        for x in 0..map.nx {
+            let id = map.id(x, y);
+            let mut link = |other: usize| {
+                let (a, b) = (labels[id] as usize, labels[other] as usize);
+                if a != b {
+                    adjacent[a].push(b);
+                    adjacent[b].push(a);
+                }
+            };
+            if x + 1 < map.nx {
+                link(id + 1);
+            }
+            if y + 1 < map.ny {
+                link(id + map.nx);
+            }
+        }
+    }
+    let mut hue: Vec<Option<usize>> = vec![None; k];
+    let mut used = [0usize; HUES];
+    for c in 0..k {
+        adjacent[c].sort_unstable();
+        adjacent[c].dedup();
+        let spread = |p: usize| {
+            adjacent[c]
+                .iter()
+                .filter_map(|&n| hue[n])
+                .map(|q| {
+                    let d = (palette_hue(p) - palette_hue(q)).abs();
+                    d.min(360.0 - d) as u32
+                })
+                .min()
+                .unwrap_or(360)
+        };
+        let best = (0..HUES)
+            .max_by_key(|&p| (spread(p), std::cmp::Reverse(used[p]), std::cmp::Reverse(p)))
+            .unwrap_or(0);
+        hue[c] = Some(best);
+        used[best] += 1;
+    }
+    hue.into_iter().map(|h| h.unwrap_or(0)).collect()
+}
+
+/// Light tint of palette hue `hue`; `t` in 0..1 deepens it (more frames).
+fn cluster_tint(hue: usize, t: f32, faded: bool) -> [f32; 3] {
     let l = 0.90 - 0.20 * t;
-    let c = hsl(hue, 0.55, l);
+    let c = hsl(palette_hue(hue), 0.55, l);
     if faded { mix(c, [1.0; 3], 0.45) } else { c }
 }
 
@@ -606,12 +670,13 @@ fn map_pixmap_styled(
         .counts
         .map(|k| (k.iter().copied().max().unwrap_or(0) as f32).ln_1p())
         .unwrap_or(0.0);
+    let hues = cluster_hues(map, &clustering.labels);
     for id in 0..n {
         let t = match style.counts {
             Some(k) if max_log > 0.0 => (k[id] as f32).ln_1p() / max_log,
             _ => 0.35,
         };
-        let tint = cluster_tint(clustering.labels[id], t, style.faded);
+        let tint = cluster_tint(hues[clustering.labels[id] as usize], t, style.faded);
         if let Some(r) = rect(id) {
             pix.fill_rect(r, &paint(tint, 1.0), Transform::identity(), None);
         }
@@ -654,9 +719,9 @@ fn map_pixmap_styled(
         let (x, y) = map.coords(id);
         ((x as f32 + 0.5) * c, (y as f32 + 0.5) * c)
     };
-    let dot = paint(BORDER_LINE, if style.faded { 0.2 } else { 0.35 });
+    let dot = paint(BORDER_LINE, if style.faded { 0.15 } else { 0.25 });
     for id in (0..n).filter(|&id| clustering.borders[id]) {
-        disc(&mut pix, centre(id), (c * 0.06).max(1.0), &dot);
+        disc(&mut pix, centre(id), (c * 0.045).max(1.0), &dot);
     }
     // Cluster borders: edges between 4-neighbours of different labels, and the frame.
     let bw = (c * 0.07).max(2.0);
@@ -908,7 +973,7 @@ impl VirtualGrid {
     /// [`nearest`](Self::nearest) of every frame of `vectors` (row-major, `dim` floats per
     /// frame), in parallel.
     pub fn trajectory(&self, vectors: &[f32]) -> Result<Vec<(f32, f32)>, RenderError> {
-        if vectors.len() % self.dim != 0 {
+        if !vectors.len().is_multiple_of(self.dim) {
             return Err(RenderError::BadFrames {
                 len: vectors.len(),
                 dim: self.dim,
@@ -961,27 +1026,28 @@ fn draw_track(pix: &mut Pixmap, points: &[(f32, f32)], cell: u32) {
     let frames = (points.len().max(2) - 1) as f32;
 
     if verts.len() > 1 {
-        // A white halo under the whole line keeps it readable over borders and icons.
-        let mut pb = PathBuilder::new();
-        pb.move_to(first.0, first.1);
-        for v in &verts[1..] {
-            pb.line_to(v.0.0, v.0.1);
-        }
-        if let Some(path) = pb.finish() {
-            pix.stroke_path(
-                &path,
-                &paint([1.0; 3], 0.85),
-                &round_stroke(lw * 2.2),
-                Transform::identity(),
-                None,
-            );
-        }
-        // The line itself, in up to 96 runs of one colour each.
-        const RUNS: usize = 96;
+        // Pieces of up to 32 segments within a few cells and 1/64 of the take: small paths
+        // rasterise fast even when a take jumps all over the map, and each piece has its
+        // own colour.
         let segs = verts.len() - 1;
-        let per_run = segs.div_ceil(RUNS);
-        for start in (0..segs).step_by(per_run) {
-            let end = (start + per_run).min(segs);
+        let colour_span = (points.len() / 64).max(1);
+        let mut pieces: Vec<(Path, f32)> = Vec::new();
+        let mut start = 0;
+        while start < segs {
+            let (mut lo, mut hi) = (verts[start].0, verts[start].0);
+            let mut end = start;
+            while end < segs && end - start < 32 {
+                let p = verts[end + 1].0;
+                let (l, h) = (
+                    (lo.0.min(p.0), lo.1.min(p.1)),
+                    (hi.0.max(p.0), hi.1.max(p.1)),
+                );
+                let long = verts[end + 1].1 - verts[start].1 > colour_span;
+                if end > start && (long || (h.0 - l.0) + (h.1 - l.1) > 4.0 * c) {
+                    break;
+                }
+                (lo, hi, end) = (l, h, end + 1);
+            }
             let mut pb = PathBuilder::new();
             pb.move_to(verts[start].0.0, verts[start].0.1);
             for v in &verts[start + 1..=end] {
@@ -989,19 +1055,30 @@ fn draw_track(pix: &mut Pixmap, points: &[(f32, f32)], cell: u32) {
             }
             let mid = (verts[start].1 + verts[end].1) as f32 * 0.5 / frames;
             if let Some(path) = pb.finish() {
-                pix.stroke_path(
-                    &path,
-                    &paint(track_color(mid), 1.0),
-                    &round_stroke(lw),
-                    Transform::identity(),
-                    None,
-                );
+                pieces.push((path, mid));
             }
+            start = end;
+        }
+        // A white halo under the whole line keeps it readable over borders and icons.
+        let halo = round_stroke(lw * 2.2);
+        for (path, _) in &pieces {
+            pix.stroke_path(
+                path,
+                &paint([1.0; 3], 1.0),
+                &halo,
+                Transform::identity(),
+                None,
+            );
+        }
+        let stroke = round_stroke(lw);
+        for (path, t) in &pieces {
+            let p = paint(track_color(*t), 1.0);
+            pix.stroke_path(path, &p, &stroke, Transform::identity(), None);
         }
     }
     // End: a square in the last colour; start: a ring in the first colour (drawn last, so
     // a take that ends where it began still shows its start).
-    let r = lw * 1.9;
+    let r = lw * 2.4;
     if let Some(sq) = Rect::from_ltrb(last.0 - r, last.1 - r, last.0 + r, last.1 + r) {
         let path = PathBuilder::from_rect(sq);
         pix.fill_path(
@@ -1383,6 +1460,9 @@ mod tests {
             posture_png(&nan, View::Side, 64),
             Err(RenderError::NotFinite { index: 5, .. })
         ));
+        // Far-off points are clipped, not a failure.
+        assert!(posture_png(&[1e6; DIM], View::Side, 32).is_ok());
+        assert!(posture_png(&[-3.0e30; DIM], View::Top, 32).is_ok());
         // A degenerate posture (all points at the pelvis) still draws.
         assert!(posture_png(&[0.0; DIM], View::Front, 32).is_ok());
     }
@@ -1637,13 +1717,13 @@ mod tests {
         }
         // The middle of cell (2, 1)–(3, 2) is the mean of its four corners.
         let mid = g.vector(10, 6);
-        for d in 0..DIM {
+        for (d, &m) in mid.iter().enumerate() {
             let mean = [(2, 1), (3, 1), (2, 2), (3, 2)]
                 .iter()
                 .map(|&(x, y)| map.node(map.id(x, y))[d])
                 .sum::<f32>()
                 / 4.0;
-            assert!((mid[d] - mean).abs() < 1e-6);
+            assert!((m - mean).abs() < 1e-6);
         }
         // A quarter along an edge.
         let q = g.vector(9, 4);
@@ -1798,8 +1878,17 @@ mod tests {
         for (i, v) in map.nodes.iter_mut().enumerate() {
             *v = base[i % DIM] + 0.2 * rnd();
         }
-        let frames: Vec<f32> = (0..2000 * DIM)
-            .map(|i| base[i % DIM] + 0.2 * rnd())
+        // A take drifts smoothly: from one random posture to the next over 40 frames.
+        let keys: Vec<Vec<f32>> = (0..51)
+            .map(|_| (0..DIM).map(|d| base[d] + 0.2 * rnd()).collect())
+            .collect();
+        let frames: Vec<f32> = (0..2000)
+            .flat_map(|f| {
+                let (k, t) = (f / 40, (f % 40) as f32 / 40.0);
+                (0..DIM)
+                    .map(|d| keys[k][d] + t * (keys[k + 1][d] - keys[k][d]))
+                    .collect::<Vec<f32>>()
+            })
             .collect();
         let cl = crate::cluster::cluster(&map);
         let t = Instant::now();
@@ -1921,7 +2010,7 @@ mod tests {
                 .filter(|p| p.extension().is_some_and(|x| x == "bvh"))
                 .collect();
             paths.sort();
-            for p in paths.iter().step_by(4) {
+            for p in &paths {
                 let m = crate::bvh::parse_file(p).unwrap();
                 takes.push((
                     p.file_name().unwrap().to_string_lossy().into(),
@@ -1946,11 +2035,11 @@ mod tests {
             .enumerate()
             .map(|(i, t)| (i as u32, t.1.as_slice()))
             .collect();
-        let eps = crate::samples::eps_for_target(DIM, &refs, 300);
+        let eps = crate::samples::eps_for_target(DIM, &refs, 436);
         let set = crate::samples::select(DIM, eps, &refs);
         let cfg = crate::som::TrainConfig {
-            nx: 16,
-            ny: 14,
+            nx: 21,
+            ny: 21,
             epochs: 200,
             trainer: crate::som::Trainer::Batch,
             init: crate::som::Init::Pca,
@@ -1977,9 +2066,49 @@ mod tests {
             "map-marks-48.png",
             map_png_with_marks(&map, &cl, 48, None, &marks).unwrap(),
         );
-        for (name, v) in takes.iter().take(3) {
+        let full = map_pixmap(&map, &cl, 48, None, &marks).unwrap();
+        let crop = full
+            .clone_rect(tiny_skia::IntRect::from_xywh(0, 0, 336, 432).unwrap())
+            .unwrap();
+        let mut zoom = Pixmap::new(672, 864).unwrap();
+        let paint = PixmapPaint {
+            quality: tiny_skia::FilterQuality::Nearest,
+            ..PixmapPaint::default()
+        };
+        zoom.draw_pixmap(
+            0,
+            0,
+            crop.as_ref(),
+            &paint,
+            Transform::from_scale(2.0, 2.0),
+            None,
+        );
+        save("map-marks-zoom.png", encode(&zoom).unwrap());
+        let wanted = [
+            "walk_normal",
+            "run_normal",
+            "bow_active",
+            "kick_normal",
+            "byebye_normal",
+        ];
+        for (name, v) in takes
+            .iter()
+            .filter(|t| wanted.iter().any(|w| t.0.contains(w)))
+            .chain(takes.iter().take(1))
+        {
             let t = Instant::now();
             let png = trajectory_png(&map, &cl, 4, v, 48).unwrap();
+            let jumps = |k| {
+                let pts = trajectory_points(&map, k, v).unwrap();
+                pts.windows(2)
+                    .filter(|w| (w[0].0 - w[1].0).abs() + (w[0].1 - w[1].1).abs() > 2.0)
+                    .count()
+            };
+            eprintln!(
+                "  jumps over 2 nodes: k = 1: {}, k = 4: {}",
+                jumps(1),
+                jumps(4)
+            );
             eprintln!(
                 "trajectory of {name} ({} frames): {:?}",
                 v.len() / DIM,

@@ -11,7 +11,7 @@ use motionmap_proto as pb;
 use std::pin::Pin;
 use std::sync::Arc;
 use tokio_stream::wrappers::ReceiverStream;
-use tokio_stream::{Stream, StreamExt};
+use tokio_stream::Stream;
 use tonic::{Request, Response, Status};
 
 /// Largest request message accepted.
@@ -43,12 +43,21 @@ impl From<render::RenderError> for Status {
 #[derive(Clone)]
 pub struct Service {
     archive: Arc<Archive>,
+    stopping: tokio::sync::watch::Sender<bool>,
 }
 
 impl Service {
     /// A service answering from `archive`.
     pub fn new(archive: Arc<Archive>) -> Service {
-        Service { archive }
+        Service {
+            archive,
+            stopping: tokio::sync::watch::Sender::new(false),
+        }
+    }
+
+    /// Ends the open event streams, so a graceful shutdown does not wait for watchers.
+    pub fn stop_streams(&self) {
+        self.stopping.send_replace(true);
     }
 
     /// The tonic server with the request size limit applied.
@@ -232,25 +241,18 @@ impl pb::motion_map_server::MotionMap for Service {
     ) -> Result<Response<pb::ListFilesReply>, Status> {
         let r = req.into_inner();
         let limit = size_or(r.limit, 200, MAX_PAGE, "limit")? as usize;
-        let s = self.archive.serving();
-        let matching = s
-            .files
-            .values()
-            .filter(|f| r.filter.is_empty() || f.path.contains(&r.filter));
-        let mut total = 0u64;
-        let mut files = Vec::new();
-        for f in matching {
-            if total as usize >= r.offset as usize && files.len() < limit {
-                files.push(pb::FileInfo {
-                    path: f.path.clone(),
-                    frames: f.frames as u64,
-                    state: file_state(f.state) as i32,
-                    error: f.error.clone().unwrap_or_default(),
-                    frame_time: f.frame_time as f64,
-                });
-            }
-            total += 1;
-        }
+        let (page, total) = self.archive.list(&r.filter, r.offset as usize, limit);
+        let files = page
+            .into_iter()
+            .map(|f| pb::FileInfo {
+                path: f.path,
+                frames: f.frames as u64,
+                state: file_state(f.state) as i32,
+                error: f.error.unwrap_or_default(),
+                frame_time: f.frame_time as f64,
+            })
+            .collect();
+        let total = total as u64;
         Ok(Response::new(pb::ListFilesReply { files, total }))
     }
 
@@ -465,9 +467,30 @@ impl pb::motion_map_server::MotionMap for Service {
         &self,
         _: Request<pb::WatchRequest>,
     ) -> Result<Response<Self::WatchEventsStream>, Status> {
-        let rx = self.archive.subscribe();
-        let stream = tokio_stream::wrappers::BroadcastStream::new(rx)
-            .filter_map(|e| e.ok().map(|e| Ok(event(e))));
+        let mut events = self.archive.subscribe();
+        let mut stopping = self.stopping.subscribe();
+        let (tx, rx) = tokio::sync::mpsc::channel(256);
+        tokio::spawn(async move {
+            loop {
+                let e = tokio::select! {
+                    e = events.recv() => e,
+                    _ = stopping.wait_for(|s| *s) => return,
+                    _ = tx.closed() => return,
+                };
+                match e {
+                    Ok(e) => {
+                        if tx.send(Ok(event(e))).await.is_err() {
+                            return;
+                        }
+                    }
+                    Err(tokio::sync::broadcast::error::RecvError::Lagged(n)) => {
+                        tracing::warn!("an event watcher fell behind by {n} events");
+                    }
+                    Err(tokio::sync::broadcast::error::RecvError::Closed) => return,
+                }
+            }
+        });
+        let stream = ReceiverStream::new(rx);
         Ok(Response::new(Box::pin(stream)))
     }
 }

@@ -7,8 +7,9 @@ use motionmap_daemon::config::Config;
 use motionmap_daemon::service::Service;
 use motionmap_daemon::som::Trainer;
 use motionmap_daemon::store::Store;
-use motionmap_daemon::{synth, watch};
+use motionmap_daemon::{http, synth, watch};
 use std::path::Path;
+use std::future::IntoFuture;
 use std::process::ExitCode;
 use std::time::Duration;
 use tokio::net::TcpListener;
@@ -81,8 +82,12 @@ async fn run() -> anyhow::Result<()> {
         .await
         .with_context(|| format!("binding gRPC to {}", cfg.listen_addr()))?;
     let grpc_addr = grpc.local_addr()?;
-    println!("motionmapd listening grpc={grpc_addr}");
-    tracing::info!(grpc = %grpc_addr, archive = %archive.root().display(), db = %db_path.display(), "motionmapd started");
+    let http = TcpListener::bind(cfg.http_addr())
+        .await
+        .with_context(|| format!("binding the web UI to {}", cfg.http_addr()))?;
+    let http_addr = http.local_addr()?;
+    println!("motionmapd listening grpc={grpc_addr} http={http_addr}");
+    tracing::info!(grpc = %grpc_addr, http = %http_addr, archive = %archive.root().display(), db = %db_path.display(), "motionmapd started");
 
     let watch_cfg = watch::WatchConfig {
         settle: Duration::from_millis(cfg.settle_ms.unwrap_or(250)),
@@ -90,14 +95,29 @@ async fn run() -> anyhow::Result<()> {
         ..Default::default()
     };
     let watcher = watch::start(archive.clone(), watch_cfg).context("watching the archive")?;
-    tonic::transport::Server::builder()
-        .add_service(Service::new(archive.clone()).server())
+    // One signal stops both servers.
+    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+    tokio::spawn(async move {
+        shutdown_signal().await;
+        let _ = stop_tx.send(true);
+    });
+    let stopped = |mut rx: tokio::sync::watch::Receiver<bool>| async move {
+        let _ = rx.wait_for(|&stop| stop).await;
+    };
+    let service = Service::new(archive.clone());
+    let grpc_server = tonic::transport::Server::builder()
+        .add_service(service.clone().server())
         .serve_with_incoming_shutdown(
             tokio_stream::wrappers::TcpListenerStream::new(grpc),
-            shutdown_signal(),
-        )
-        .await
-        .context("serving gRPC")?;
+            stopped(stop_rx.clone()),
+        );
+    let http_server = axum::serve(http, http::router(service))
+        .with_graceful_shutdown(stopped(stop_rx))
+        .into_future();
+    tokio::try_join!(
+        async { grpc_server.await.context("serving gRPC") },
+        async { http_server.await.context("serving the web UI") },
+    )?;
     archive.request_stop();
     tokio::task::spawn_blocking(move || drop(watcher)).await?;
     tracing::info!("stopped");

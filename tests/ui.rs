@@ -1,0 +1,285 @@
+//! End-to-end test of the web UI: a real `motionmapd` on a synthetic archive of mixed rigs,
+//! expected answers computed through the gRPC client library, then the Playwright script
+//! `tests/ui/ui.test.mjs` drives headless Chromium against the daemon's web page and checks
+//! the page against those answers (see the script for the checks). Screenshots land in
+//! `target/ui-screenshots/`.
+//!
+//! Needs `/usr/bin/chromium` (Debian's `chromium`), `node`, and `npm ci --prefix tests/ui`;
+//! `.ci/run` installs them. Without them the test fails under `CI=true` and is skipped
+//! (with a notice) elsewhere.
+
+use motionmap_client::Client;
+use motionmap_daemon::synth;
+use motionmap_proto as pb;
+use motionmap_tests::{Daemon, temp_dir};
+use serde_json::json;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+const CHROMIUM: &str = "/usr/bin/chromium";
+
+fn ui_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/ui")
+}
+
+/// What the browser test needs but is missing, if anything.
+fn missing_tools() -> Option<String> {
+    if !Path::new(CHROMIUM).exists() {
+        return Some(format!(
+            "{CHROMIUM} is missing (apt-get install -y chromium)"
+        ));
+    }
+    if !ui_dir().join("node_modules/playwright-core").is_dir() {
+        return Some("tests/ui/node_modules is missing (npm ci --prefix tests/ui)".into());
+    }
+    match std::process::Command::new("node").arg("--version").output() {
+        Ok(o) if o.status.success() => None,
+        _ => Some("node is not on PATH".into()),
+    }
+}
+
+async fn wait_for_map(client: &Client, daemon: &Daemon, files: u64) -> pb::StatusReply {
+    let deadline = Instant::now() + Duration::from_secs(180);
+    loop {
+        if let Ok(s) = client.status().await {
+            if s.files_indexed == files && s.generation >= 1 && !s.training {
+                return s;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "timed out waiting for the first map: {s:?}\n{}",
+                daemon.log_text()
+            );
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+}
+
+/// `GET path` from the daemon's web server (plain HTTP/1.1); the body of a 200 reply.
+fn http_get(base: &str, path: &str) -> String {
+    use std::io::{Read, Write};
+    let addr = base.strip_prefix("http://").expect("http URL");
+    let mut stream = std::net::TcpStream::connect(addr).expect("connect to the web UI");
+    write!(
+        stream,
+        "GET {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n"
+    )
+    .unwrap();
+    let mut reply = String::new();
+    stream.read_to_string(&mut reply).expect("read the reply");
+    let (head, body) = reply.split_once("\r\n\r\n").expect("an HTTP reply");
+    assert!(head.starts_with("HTTP/1.1 200"), "GET {path}: {head}\n{body}");
+    body.to_string()
+}
+
+/// Runs `node ui.test.mjs` with the daemon's addresses; returns (success, output).
+fn run_browser_test(daemon: &Daemon, expected: &Path, shots: &Path) -> (bool, String) {
+    let mut child = std::process::Command::new("node")
+        .arg("ui.test.mjs")
+        .current_dir(ui_dir())
+        .env("MM_HTTP", &daemon.http)
+        .env("MM_GRPC", &daemon.url)
+        .env("MM_EXPECTED", expected)
+        .env("MM_SCREENSHOTS", shots)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("start node");
+    let (out, err) = (child.stdout.take().unwrap(), child.stderr.take().unwrap());
+    let read = |mut r: Box<dyn std::io::Read + Send>| {
+        std::thread::spawn(move || {
+            let mut s = String::new();
+            let _ = r.read_to_string(&mut s);
+            s
+        })
+    };
+    let (out, err) = (read(Box::new(out)), read(Box::new(err)));
+    let deadline = Instant::now() + Duration::from_secs(240);
+    let status = loop {
+        if let Some(s) = child.try_wait().expect("wait for node") {
+            break Some(s);
+        }
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            break None;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    let text = format!(
+        "{}{}{}",
+        out.join().unwrap_or_default(),
+        err.join().unwrap_or_default(),
+        if status.is_none() {
+            "\nthe browser test timed out after 240 s and was killed\n"
+        } else {
+            ""
+        }
+    );
+    (status.is_some_and(|s| s.success()), text)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn web_ui_in_headless_chromium() {
+    if let Some(what) = missing_tools() {
+        if std::env::var("CI").is_ok_and(|v| v == "true") {
+            panic!("CI=true but the browser test cannot run: {what}");
+        }
+        eprintln!("notice: skipping the web UI browser test: {what}");
+        return;
+    }
+
+    let dir = temp_dir("ui");
+    let archive = dir.join("archive");
+    // 12 takes, three on each of the four rigs (Bandai, CMU, Mixamo, Z-up).
+    let written = synth::archive(&archive, 12, 300, 11).expect("write the synthetic archive");
+    let daemon = Daemon::start(&archive, &dir.join("index.redb"), &["--epochs", "300", "--target-samples", "200"]);
+    let client = Client::connect(&daemon.url).await.expect("connect");
+    let status = wait_for_map(&client, &daemon, written.len() as u64).await;
+    let map = client.get_map().await.expect("map");
+    let grid = map.grid.unwrap();
+    let nx = grid.nx as i64;
+    let icons: Vec<u32> = map.clusters.iter().map(|c| c.icon_node).collect();
+    assert!(icons.len() >= 2, "the map needs two clusters: {map:?}");
+
+    // The page widens T by the map's `t_step`; threshold k is `k × t_step` as the page
+    // computes it (in f64, then sent as text the daemon parses as f32).
+    let page_map: serde_json::Value =
+        serde_json::from_str(&http_get(&daemon.http, "/api/map")).expect("/api/map is JSON");
+    let t_step = page_map["t_step"].as_f64().expect("t_step");
+    assert!(t_step > 0.0, "t_step {t_step}");
+    let threshold = |k: u32| -> f32 { format!("{}", f64::from(k) * t_step).parse().unwrap() };
+
+    // Keys: an ordered pair of cluster icons with segments at T = 0 whose results grow in the
+    // fewest "widen T" steps (at most 10), the most segments first.
+    let search = |keys: Vec<u32>, threshold: f32| pb::SearchRequest {
+        generation: status.generation,
+        keys,
+        threshold,
+        ..Default::default()
+    };
+    let mut best: Option<(u32, u64, u32, u32)> = None;
+    for &a in &icons {
+        for &b in &icons {
+            if a == b {
+                continue;
+            }
+            let r = client.search(search(vec![a, b], 0.0)).await.expect("search");
+            if r.total == 0 {
+                continue;
+            }
+            let mut grows = 11;
+            for k in 1..=10 {
+                let w = client
+                    .search(search(vec![a, b], threshold(k)))
+                    .await
+                    .expect("search");
+                if w.total > r.total {
+                    grows = k;
+                    break;
+                }
+            }
+            let better = best.is_none_or(|(g, t, _, _)| (grows, std::cmp::Reverse(r.total)) < (g, std::cmp::Reverse(t)));
+            if better {
+                best = Some((grows, r.total, a, b));
+            }
+        }
+    }
+    let (grow_steps, _, k1, k2) =
+        best.expect("no ordered pair of cluster icons has a segment at T = 0");
+    assert!(
+        grow_steps <= 10,
+        "no pair of cluster icons gets more results within 10 steps of T"
+    );
+    let found = client
+        .search(search(vec![k1, k2], 0.0))
+        .await
+        .expect("search");
+    let widened = client
+        .search(search(vec![k1, k2], threshold(grow_steps)))
+        .await
+        .expect("search");
+    let segments = |r: &pb::SearchReply| {
+        r.segments
+            .iter()
+            .take(100)
+            .map(|s| json!({"file": s.file, "start": s.start, "end": s.end}))
+            .collect::<Vec<_>>()
+    };
+
+    // A node to hover, clear of the icons (which cover about 1.5 cells around their node).
+    let far_from_icons = |n: u32| {
+        let (x, y) = (n as i64 % nx, n as i64 / nx);
+        icons
+            .iter()
+            .all(|&i| (i as i64 % nx - x).abs().max((i as i64 / nx - y).abs()) >= 2)
+    };
+    let hover = (0..grid.nx * grid.ny)
+        .find(|&n| far_from_icons(n))
+        .unwrap_or(icons[0]);
+
+    // The take whose trajectory the page draws: the first result's, with its nodes (run by
+    // run) from Locate.
+    let take = found.segments[0].file.clone();
+    let info = client
+        .list_all_files(&take)
+        .await
+        .expect("files")
+        .into_iter()
+        .find(|f| f.path == take)
+        .expect("the result's take is listed");
+    let mut runs = 0u64;
+    let mut last = None;
+    for frame in 0..info.frames as u32 {
+        let node = client.locate(&take, frame).await.expect("locate").node;
+        if last != Some(node) {
+            runs += 1;
+            last = Some(node);
+        }
+    }
+    let filter = Path::new(&take)
+        .file_stem()
+        .unwrap()
+        .to_string_lossy()
+        .into_owned();
+    let matching = client.list_all_files(&filter).await.expect("files").len();
+    let files_total = client.list_all_files("").await.expect("files").len();
+
+    let expected = json!({
+        "generation": status.generation,
+        "grid": {"nx": grid.nx, "ny": grid.ny},
+        "icon_nodes": icons,
+        "hover_node": hover,
+        "keys": [k1, k2],
+        "search": {
+            "total": found.total,
+            "files": found.files,
+            "segments": segments(&found),
+            "expanded": found.expanded.iter().map(|s| s.nodes.len()).sum::<usize>(),
+        },
+        "widened": {
+            "steps": grow_steps,
+            "total": widened.total,
+            "files": widened.files,
+            "segments": segments(&widened),
+            "expanded": widened.expanded.iter().map(|s| s.nodes.len()).sum::<usize>(),
+        },
+        "trajectory": {"file": take, "filter": filter, "matching": matching, "runs": runs},
+        "files_total": files_total,
+    });
+    let expected_path = dir.join("expected.json");
+    std::fs::write(&expected_path, expected.to_string()).unwrap();
+    println!("expected: {expected}");
+
+    let shots = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/ui-screenshots");
+    let (ok, output) = run_browser_test(&daemon, &expected_path, &shots);
+    println!("{output}");
+    assert!(
+        ok,
+        "the browser test failed:\n{output}\ndaemon log:\n{}",
+        daemon.log_text()
+    );
+    let status = daemon.terminate();
+    assert!(status.success(), "motionmapd exited with {status}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -1,0 +1,244 @@
+// End-to-end test of the motionmapd web UI in headless Chromium (Debian's /usr/bin/chromium,
+// driven by playwright-core). Started by tests/ui.rs, which runs a real daemon and passes:
+//   MM_HTTP      http://127.0.0.1:PORT of the web UI
+//   MM_GRPC      http://127.0.0.1:PORT of gRPC (informational)
+//   MM_EXPECTED  a JSON file with what the gRPC client library found (see tests/ui.rs)
+//   MM_SCREENSHOTS  where to save screenshots
+// Exits 0 when every check passes; prints each check as it goes.
+
+import { chromium } from 'playwright-core';
+import assert from 'node:assert/strict';
+import fs from 'node:fs';
+import path from 'node:path';
+
+const HTTP = process.env.MM_HTTP;
+const SHOTS = process.env.MM_SCREENSHOTS || 'screenshots';
+const CHROMIUM = process.env.MM_CHROMIUM || '/usr/bin/chromium';
+if (!HTTP) {
+  console.error('MM_HTTP is not set (the web UI address, e.g. http://127.0.0.1:50080)');
+  process.exit(2);
+}
+if (!process.env.MM_EXPECTED) {
+  console.error('MM_EXPECTED is not set (the JSON file of expected results written by tests/ui.rs)');
+  process.exit(2);
+}
+const expected = JSON.parse(fs.readFileSync(process.env.MM_EXPECTED, 'utf8'));
+fs.mkdirSync(SHOTS, { recursive: true });
+
+let passed = 0;
+function ok(what) {
+  passed++;
+  console.log(`ok ${passed} - ${what}`);
+}
+
+const segKey = (s) => `${s.file}#${s.start}-${s.end}`;
+
+const browser = await chromium.launch({
+  executablePath: CHROMIUM,
+  args: [
+    '--headless',
+    '--no-sandbox',
+    '--disable-gpu',
+    '--disable-quic',
+    '--no-first-run',
+    '--disable-background-networking',
+    '--disable-component-update',
+    '--disable-sync',
+  ],
+});
+const problems = [];
+try {
+  const context = await browser.newContext({ acceptDownloads: true, viewport: { width: 1440, height: 1000 } });
+  const page = await context.newPage();
+  page.setDefaultTimeout(20_000);
+  page.on('pageerror', (e) => problems.push(`page error: ${e.message}`));
+  page.on('console', (m) => {
+    if (m.type() === 'error') problems.push(`console error: ${m.text()}`);
+  });
+  const shot = async (name) => {
+    const file = path.join(SHOTS, name);
+    await page.screenshot({ path: file, fullPage: true });
+    console.log(`# screenshot ${file}`);
+  };
+
+  // --- The page and its map -----------------------------------------------------------
+  await page.goto(HTTP);
+  await page.waitForSelector('#map[data-ready="1"]');
+  const map = await page.$eval('#map', (el) => ({ ...el.dataset }));
+  assert.equal(Number(map.generation), expected.generation, 'map generation');
+  assert.equal(`${map.nx}x${map.ny}`, `${expected.grid.nx}x${expected.grid.ny}`, 'grid');
+  const icons = await page.$$eval('img.icon', (els) => els.map((e) => Number(e.dataset.node)));
+  assert.deepEqual([...icons].sort((a, b) => a - b), [...expected.icon_nodes].sort((a, b) => a - b), 'one icon per cluster at its icon node');
+  await page.waitForFunction(() => [...document.querySelectorAll('img.icon')].every((i) => i.complete && i.naturalWidth > 0));
+  ok(`map ${map.nx}×${map.ny} of generation ${map.generation} with ${icons.length} cluster icons`);
+  await shot('01-map.png');
+
+  // --- Hover: the posture from three viewpoints ---------------------------------------
+  const cell = Number(map.cell);
+  const nx = Number(map.nx);
+  const box = await page.locator('#map').boundingBox();
+  const hover = expected.hover_node;
+  await page.mouse.move(box.x + ((hover % nx) + 0.5) * cell, box.y + (Math.floor(hover / nx) + 0.5) * cell);
+  await page.waitForSelector(`#preview[data-node="${hover}"]`);
+  await page.waitForFunction((node) => ['front', 'side', 'top'].every((v) => {
+    const img = document.getElementById(`view-${v}`);
+    return img.src.includes(`/api/icon/${node}.png`) && img.src.includes(`view=${v}`) && img.complete && img.naturalWidth > 0;
+  }), hover);
+  const views = await page.$$eval('#preview .views img', (els) => els.map((e) => e.getAttribute('src')));
+  assert.equal(views.length, 3);
+  ok(`hovering node ${hover} shows its front, side and top views`);
+  await shot('02-hover.png');
+
+  // --- Two keys: the results match the gRPC search ------------------------------------
+  const [k1, k2] = expected.keys;
+  await page.click(`img.icon[data-node="${k1}"]`);
+  await page.click(`img.icon[data-node="${k2}"]`);
+  await page.waitForSelector(`#results[data-state="ready"][data-keys="${k1},${k2}"]`);
+  const chips = await page.$$eval('#keys .chip', (els) => els.map((e) => Number(e.dataset.node)));
+  assert.deepEqual(chips, [k1, k2], 'key chips in click order');
+  const results = async () => page.$$eval('#result-list .result', (els) => els.map((e) => ({
+    file: e.dataset.file, start: Number(e.dataset.start), end: Number(e.dataset.end),
+  })));
+  const summary = async () => page.$eval('#results', (el) => ({
+    total: Number(el.dataset.total), files: Number(el.dataset.files), threshold: el.dataset.threshold,
+  }));
+  const t0 = expected.search;
+  let shown = await results();
+  let sum = await summary();
+  assert.equal(sum.total, t0.total, 'total segments equal the gRPC search');
+  assert.equal(sum.files, t0.files, 'choice (distinct files) equals the gRPC search');
+  assert.deepEqual(shown.map(segKey), t0.segments.slice(0, shown.length).map(segKey), 'listed segments equal the gRPC search, in order');
+  assert.equal(shown.length, Math.min(20, t0.total), 'first page is full');
+  const summaryText = await page.textContent('#results-summary');
+  assert.match(summaryText, new RegExp(`${t0.files} file`), 'summary shows the choice');
+  const shaded = Number(await page.getAttribute('#map', 'data-shaded'));
+  assert.equal(shaded, t0.expanded, `the keys' expanded regions are shaded (${shaded} cells)`);
+  ok(`keys ${k1} → ${k2}: ${sum.total} segments in ${sum.files} files, as the gRPC client found`);
+
+  // The animated preview of the first result plays the segment.
+  const first = shown[0];
+  const canvas = page.locator('#result-list .result').first().locator('canvas.anim');
+  await page.waitForFunction(() => {
+    const c = document.querySelector('#result-list .result canvas.anim');
+    return c && c.dataset.frames && c.dataset.frame !== undefined;
+  });
+  assert.equal(Number(await canvas.getAttribute('data-frames')), first.end - first.start + 1, 'preview has the segment\'s frames');
+  if (first.end > first.start) {
+    const f0 = await canvas.getAttribute('data-frame');
+    await page.waitForFunction((f) => document.querySelector('#result-list .result canvas.anim').dataset.frame !== f, f0);
+  }
+  ok(`the first result's stick figure plays ${first.end - first.start + 1} frames`);
+  await shot('03-results.png');
+
+  // --- Widen T: as many or more results, equal to the API's search at that T ----------
+  // Widen T step by step: never fewer results, each step equal to /api/search at the
+  // page's T, and after `widened.steps` steps exactly what the gRPC client found there.
+  const wide = expected.widened;
+  let before = sum.total;
+  let expandedBefore = shaded;
+  for (let steps = 1; steps <= wide.steps; steps++) {
+    await page.click('#widen');
+    const t = await page.getAttribute('#threshold', 'data-value');
+    assert.ok(Number(t) > 0, 'T grew');
+    await page.waitForSelector(`#results[data-state="ready"][data-threshold="${t}"]`);
+    sum = await summary();
+    shown = await results();
+    assert.ok(sum.total >= before, `T=${t}: ${sum.total} ≥ ${before} segments`);
+    const api = await (await page.request.get(`${HTTP}/api/search?keys=${k1},${k2}&threshold=${t}&limit=20&generation=${expected.generation}`)).json();
+    assert.equal(api.total, sum.total);
+    assert.equal(api.files, sum.files);
+    assert.deepEqual(shown.map(segKey), api.segments.map(segKey), `T=${t}: listed segments equal /api/search`);
+    const nowShaded = Number(await page.getAttribute('#map', 'data-shaded'));
+    assert.ok(nowShaded >= expandedBefore, 'expanded regions never shrink as T grows');
+    console.log(`# step ${steps}: T=${Number(t).toPrecision(3)}: ${sum.total} segments in ${sum.files} files, ${nowShaded} shaded cells`);
+    before = sum.total;
+    expandedBefore = nowShaded;
+    const label = await page.textContent('#threshold');
+    assert.match(label, new RegExp(`\\(${steps} steps?\\)`), 'the page shows the current T in steps');
+  }
+  assert.equal(sum.total, wide.total, 'widened total equals the gRPC search at that T');
+  assert.equal(sum.files, wide.files, 'widened choice equals the gRPC search at that T');
+  assert.deepEqual(shown.map(segKey), wide.segments.slice(0, shown.length).map(segKey), 'widened segments equal the gRPC search');
+  assert.equal(expandedBefore, wide.expanded, 'shaded cells are the expanded sets of the gRPC search');
+  assert.ok(sum.total > t0.total);
+  ok(`widening T by ${wide.steps} step(s): ${t0.total} → ${sum.total} segments, as the gRPC client found`);
+  await shot('04-widened.png');
+
+  // --- Download a segment as BVH -------------------------------------------------------
+  const row = page.locator('#result-list .result').first();
+  const seg = {
+    file: await row.getAttribute('data-file'),
+    start: Number(await row.getAttribute('data-start')),
+    end: Number(await row.getAttribute('data-end')),
+  };
+  const [download] = await Promise.all([page.waitForEvent('download'), row.locator('a.bvh').click()]);
+  const name = download.suggestedFilename();
+  const stem = path.basename(seg.file).replace(/\.bvh$/i, '').replace(/[^A-Za-z0-9._-]/g, '_');
+  assert.equal(name, `${stem}_${seg.start}-${seg.end}.bvh`, 'download name names the take and frames');
+  const saved = path.join(SHOTS, name);
+  await download.saveAs(saved);
+  const text = fs.readFileSync(saved, 'utf8');
+  assert.match(text, /^HIERARCHY\s/, 'starts with HIERARCHY');
+  const channels = [...text.matchAll(/CHANNELS\s+(\d+)/g)].reduce((n, m) => n + Number(m[1]), 0);
+  const motion = text.slice(text.search(/^MOTION\s*$/m));
+  const frames = Number(motion.match(/^Frames:\s*(\d+)\s*$/m)[1]);
+  assert.equal(frames, seg.end - seg.start + 1, 'Frames: equals end − start + 1');
+  assert.match(motion, /^Frame Time:\s*[0-9.eE+-]+\s*$/m);
+  const lines = motion.split(/\r?\n/).slice(3).filter((l) => l.trim());
+  assert.equal(lines.length, frames, 'as many frame lines as Frames: says');
+  for (const l of lines) assert.equal(l.trim().split(/\s+/).length, channels, 'every frame line has one value per channel');
+  fs.rmSync(saved);
+  ok(`downloaded ${name}: ${frames} frames of ${channels} channels`);
+
+  // --- Pick a take: its trajectory is drawn over the map ------------------------------
+  const traj = expected.trajectory;
+  await page.fill('#file-filter', traj.filter);
+  await page.waitForFunction((f) => {
+    const items = [...document.querySelectorAll('#file-list .file-item')];
+    return items.length > 0 && items.every((b) => b.dataset.path.includes(f));
+  }, traj.filter);
+  const total = await page.textContent('#files-total');
+  assert.match(total, new RegExp(`^${traj.matching} matching`), `the filter finds ${traj.matching} takes`);
+  await page.click(`#file-list .file-item[data-path="${traj.file}"]`);
+  await page.waitForSelector(`#map[data-trajectory="${traj.file}"]`);
+  const runs = Number(await page.getAttribute('#map', 'data-trajectory-runs'));
+  assert.equal(runs, traj.runs, 'the trajectory passes through the nodes the gRPC Locate gives, run by run');
+  await page.mouse.move(0, 0);
+  ok(`picked ${traj.file}: its trajectory (${runs} runs of nodes) is drawn`);
+  await shot('05-trajectory.png');
+
+  // --- The page's file list is paged --------------------------------------------------
+  await page.fill('#file-filter', '');
+  await page.waitForFunction((n) => document.querySelector('#files-total').textContent.startsWith(`${n} in`), expected.files_total);
+  ok(`the take list pages ${expected.files_total} takes`);
+
+  // --- The JSON API's errors and cache headers ----------------------------------------
+  const get = (p) => page.request.get(`${HTTP}${p}`);
+  let r = await get('/api/search?keys=abc');
+  assert.equal(r.status(), 400);
+  assert.match((await r.json()).error, /keys/);
+  r = await get('/api/search?keys=1&treshold=1');
+  assert.equal(r.status(), 400);
+  assert.match((await r.json()).error, /treshold/);
+  r = await get('/api/export?file=no-such-take.bvh&start=0&end=1');
+  assert.equal(r.status(), 404);
+  r = await get(`/api/search?keys=1&generation=${expected.generation + 100}`);
+  assert.equal(r.status(), 409);
+  assert.match((await r.json()).error, /generation/);
+  r = await get(`/api/icon/${k1}.png?view=side&size=64&generation=${expected.generation}`);
+  assert.equal(r.status(), 200);
+  assert.equal(r.headers()['content-type'], 'image/png');
+  assert.match(r.headers()['cache-control'], /immutable/);
+  ok('bad parameters → 400, unknown take → 404, stale generation → 409; icons are immutable per generation');
+
+  assert.deepEqual(problems, [], 'no page or console errors');
+  ok('no page or console errors');
+  console.log(`${passed} passed, 0 failed`);
+} catch (e) {
+  console.error(`not ok - ${e.stack || e}`);
+  console.log(`${passed} passed, 1 failed`);
+  if (problems.length) console.error(problems.join('\n'));
+  process.exitCode = 1;
+} finally {
+  await browser.close();
+}

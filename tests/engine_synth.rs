@@ -52,15 +52,28 @@ fn every_rig_parses_and_maps_with_its_up_axis() {
         let s = spec(rig, &SCRIPT, 1);
         let motion = bvh::parse(synth::take(&s).as_bytes()).unwrap();
         let map = pose::map_rig(&motion).unwrap();
-        let want = if rig == Rig::ZUp { glam::Vec3::Z } else { glam::Vec3::Y };
+        let want = if rig == Rig::ZUp {
+            glam::Vec3::Z
+        } else {
+            glam::Vec3::Y
+        };
         assert_eq!(map.up, want, "{rig:?}");
         let fps = (1.0 / motion.frame_time).round();
         assert_eq!(fps, rig.fps(), "{rig:?}");
     }
     let cmu = bvh::parse(synth::take(&spec(Rig::Cmu, &SCRIPT, 1)).as_bytes()).unwrap();
     assert_eq!(cmu.skeleton.joints.len(), 31);
-    assert!(cmu.skeleton.joints[1..].iter().all(|j| j.channels.len() == 3));
-    assert!(cmu.skeleton.joints.iter().any(|j| j.end_site.is_some_and(|e| e.length() > 0.0)));
+    assert!(
+        cmu.skeleton.joints[1..]
+            .iter()
+            .all(|j| j.channels.len() == 3)
+    );
+    assert!(
+        cmu.skeleton
+            .joints
+            .iter()
+            .any(|j| j.end_site.is_some_and(|e| e.length() > 0.0))
+    );
 }
 
 #[test]
@@ -85,7 +98,11 @@ fn script_at(rig: Rig, seed: u64) -> (Vec<f32>, usize) {
 
 /// Every `per`-th frame: the same instants at 30 fps.
 fn at_30fps((v, per): (Vec<f32>, usize)) -> Vec<f32> {
-    v.chunks_exact(pose::DIM).step_by(per).flatten().copied().collect()
+    v.chunks_exact(pose::DIM)
+        .step_by(per)
+        .flatten()
+        .copied()
+        .collect()
 }
 
 #[test]

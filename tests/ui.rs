@@ -68,7 +68,10 @@ fn http_get(base: &str, path: &str) -> String {
     let mut reply = String::new();
     stream.read_to_string(&mut reply).expect("read the reply");
     let (head, body) = reply.split_once("\r\n\r\n").expect("an HTTP reply");
-    assert!(head.starts_with("HTTP/1.1 200"), "GET {path}: {head}\n{body}");
+    assert!(
+        head.starts_with("HTTP/1.1 200"),
+        "GET {path}: {head}\n{body}"
+    );
     body.to_string()
 }
 
@@ -133,7 +136,11 @@ async fn web_ui_in_headless_chromium() {
     let archive = dir.join("archive");
     // 12 takes, three on each of the four rigs (Bandai, CMU, Mixamo, Z-up).
     let written = synth::archive(&archive, 12, 300, 11).expect("write the synthetic archive");
-    let daemon = Daemon::start(&archive, &dir.join("index.redb"), &["--epochs", "300", "--target-samples", "200"]);
+    let daemon = Daemon::start(
+        &archive,
+        &dir.join("index.redb"),
+        &["--epochs", "300", "--target-samples", "200"],
+    );
     let client = Client::connect(&daemon.url).await.expect("connect");
     let status = wait_for_map(&client, &daemon, written.len() as u64).await;
     let map = client.get_map().await.expect("map");
@@ -164,7 +171,10 @@ async fn web_ui_in_headless_chromium() {
             if a == b {
                 continue;
             }
-            let r = client.search(search(vec![a, b], 0.0)).await.expect("search");
+            let r = client
+                .search(search(vec![a, b], 0.0))
+                .await
+                .expect("search");
             if r.total == 0 {
                 continue;
             }
@@ -179,7 +189,9 @@ async fn web_ui_in_headless_chromium() {
                     break;
                 }
             }
-            let better = best.is_none_or(|(g, t, _, _)| (grows, std::cmp::Reverse(r.total)) < (g, std::cmp::Reverse(t)));
+            let better = best.is_none_or(|(g, t, _, _)| {
+                (grows, std::cmp::Reverse(r.total)) < (g, std::cmp::Reverse(t))
+            });
             if better {
                 best = Some((grows, r.total, a, b));
             }

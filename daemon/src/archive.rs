@@ -372,10 +372,10 @@ impl Archive {
                 let p = e.path();
                 if ft.is_dir() {
                     stack.push(p);
-                } else if ft.is_file() {
-                    if let Some(rel) = self.relative(&p) {
-                        out.push(rel);
-                    }
+                } else if ft.is_file()
+                    && let Some(rel) = self.relative(&p)
+                {
+                    out.push(rel);
                 }
             }
         }
@@ -405,12 +405,13 @@ impl Archive {
             if self.stopping() {
                 return Ok(out);
             }
-            if !vanished.is_empty() && !self.serving().files.contains_key(&rel) {
-                if let Some(old) = self.try_rename(&rel, &vanished)? {
-                    vanished.retain(|v| v != &old);
-                    out.push((rel, Outcome::Indexed));
-                    continue;
-                }
+            if !vanished.is_empty()
+                && !self.serving().files.contains_key(&rel)
+                && let Some(old) = self.try_rename(&rel, &vanished)?
+            {
+                vanished.retain(|v| v != &old);
+                out.push((rel, Outcome::Indexed));
+                continue;
             }
             let outcome = self.index_path(&rel)?;
             out.push((rel, outcome));
@@ -499,28 +500,32 @@ impl Archive {
         };
         let (size, mtime) = (meta.len(), mtime_ns(&meta));
         let known = self.serving().files.get(rel).cloned();
-        if let Some(k) = &known {
-            if k.size == size && k.mtime_ns == mtime && k.state != FileState::Pending {
-                return Ok(Outcome::Unchanged);
-            }
+        if let Some(k) = &known
+            && k.size == size
+            && k.mtime_ns == mtime
+            && k.state != FileState::Pending
+        {
+            return Ok(Outcome::Unchanged);
         }
         let bytes = match std::fs::read(&abs) {
             Ok(b) => b,
             Err(_) => return Ok(Outcome::Unsettled),
         };
         let hash = content_hash(&bytes);
-        if let Some(k) = &known {
-            if k.hash == hash && k.size == size && k.state != FileState::Pending {
-                // Touched but not changed: refresh the mtime only.
-                let record = FileRecord {
-                    mtime_ns: mtime,
-                    ..k.clone()
-                };
-                let _w = self.writer();
-                self.store.rename_file(k.id, &k.path, &record)?;
-                self.serving_mut().files.insert(rel.to_string(), record);
-                return Ok(Outcome::Unchanged);
-            }
+        if let Some(k) = &known
+            && k.hash == hash
+            && k.size == size
+            && k.state != FileState::Pending
+        {
+            // Touched but not changed: refresh the mtime only.
+            let record = FileRecord {
+                mtime_ns: mtime,
+                ..k.clone()
+            };
+            let _w = self.writer();
+            self.store.rename_file(k.id, &k.path, &record)?;
+            self.serving_mut().files.insert(rel.to_string(), record);
+            return Ok(Outcome::Unchanged);
         }
         // A take still being written changes under us: leave it for when it settles.
         let after = std::fs::metadata(&abs).ok();

@@ -110,12 +110,13 @@ impl Config {
                 "no archive: pass --archive DIR (or MOTIONMAP_ARCHIVE, or archive = \"DIR\" in the config file)".into(),
             ));
         }
-        if let Some(t) = &self.trainer {
-            if t != "online" && t != "batch" {
-                return Err(ConfigError::Invalid(format!(
-                    "trainer `{t}`: expected online or batch"
-                )));
-            }
+        if let Some(t) = &self.trainer
+            && t != "online"
+            && t != "batch"
+        {
+            return Err(ConfigError::Invalid(format!(
+                "trainer `{t}`: expected online or batch"
+            )));
         }
         Ok(self)
     }

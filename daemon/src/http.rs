@@ -193,7 +193,10 @@ impl Params {
     }
 
     fn text(&self, name: &str) -> Option<&str> {
-        self.0.get(name).map(String::as_str).filter(|v| !v.is_empty())
+        self.0
+            .get(name)
+            .map(String::as_str)
+            .filter(|v| !v.is_empty())
     }
 
     fn required(&self, name: &str) -> Result<&str, ApiError> {
@@ -212,9 +215,7 @@ impl Params {
     }
 
     fn u32_or(&self, name: &str, default: u32) -> Result<u32, ApiError> {
-        Ok(self
-            .parsed(name, "a whole number ≥ 0")?
-            .unwrap_or(default))
+        Ok(self.parsed(name, "a whole number ≥ 0")?.unwrap_or(default))
     }
 
     fn required_u32(&self, name: &str) -> Result<u32, ApiError> {
@@ -449,11 +450,16 @@ async fn within(st: &AppState, generation: u64, a: u32, b: u32, t: f32) -> Resul
 
 /// The median model-vector distance of 4-neighbouring nodes, measured by bisection on the
 /// threshold of `ExpandKey` for a spread of neighbour pairs; cached per generation.
-async fn neighbour_distance(st: &AppState, generation: u64, nx: u32, ny: u32) -> Result<f32, ApiError> {
-    if let Some((g, d)) = *st.distance.lock().expect("distance cache") {
-        if g == generation {
-            return Ok(d);
-        }
+async fn neighbour_distance(
+    st: &AppState,
+    generation: u64,
+    nx: u32,
+    ny: u32,
+) -> Result<f32, ApiError> {
+    if let Some((g, d)) = *st.distance.lock().expect("distance cache")
+        && g == generation
+    {
+        return Ok(d);
     }
     let n = nx as usize * ny as usize;
     let mut pairs = Vec::new();
@@ -463,7 +469,11 @@ async fn neighbour_distance(st: &AppState, generation: u64, nx: u32, ny: u32) ->
         // Alternate right and lower neighbours, taking whichever exists.
         let right = (x + 1 < nx).then_some(a + 1);
         let down = (y + 1 < ny).then_some(a + nx);
-        let b = if k % 2 == 0 { right.or(down) } else { down.or(right) };
+        let b = if k % 2 == 0 {
+            right.or(down)
+        } else {
+            down.or(right)
+        };
         if let Some(b) = b {
             pairs.push((a, b));
         }
@@ -540,9 +550,9 @@ async fn icon(
     let node = file
         .strip_suffix(".png")
         .ok_or_else(|| ApiError::bad_request(format!("icon {file:?}: expected NODE.png")))?;
-    let node: u32 = node.parse().map_err(|_| {
-        ApiError::bad_request(format!("icon {file:?}: {node:?} is not a node id"))
-    })?;
+    let node: u32 = node
+        .parse()
+        .map_err(|_| ApiError::bad_request(format!("icon {file:?}: {node:?} is not a node id")))?;
     let view = view_of(&p)?;
     let size = p.u32_or("size", 0)?;
     let generation = p.generation()?;
@@ -828,9 +838,18 @@ mod tests {
     #[test]
     fn statuses_map_to_http_codes() {
         let code = |s: tonic::Status| ApiError::from(s).status;
-        assert_eq!(code(tonic::Status::invalid_argument("x")), StatusCode::BAD_REQUEST);
+        assert_eq!(
+            code(tonic::Status::invalid_argument("x")),
+            StatusCode::BAD_REQUEST
+        );
         assert_eq!(code(tonic::Status::not_found("x")), StatusCode::NOT_FOUND);
-        assert_eq!(code(tonic::Status::failed_precondition("x")), StatusCode::CONFLICT);
-        assert_eq!(code(tonic::Status::unavailable("x")), StatusCode::INTERNAL_SERVER_ERROR);
+        assert_eq!(
+            code(tonic::Status::failed_precondition("x")),
+            StatusCode::CONFLICT
+        );
+        assert_eq!(
+            code(tonic::Status::unavailable("x")),
+            StatusCode::INTERNAL_SERVER_ERROR
+        );
     }
 }

@@ -296,7 +296,7 @@ fn path_length(skel: &Skeleton, pos: &[Vec3], a: usize, b: usize) -> f32 {
 /// The dominant of ±Y, ±Z in `v`, if `v` points clearly along one of them.
 fn up_of(v: Vec3, strict: bool) -> Option<Vec3> {
     let len = v.length();
-    if !(len > 0.0) {
+    if len.is_nan() || len <= 0.0 {
         return None;
     }
     let (axis, comp) = if v.y.abs() >= v.z.abs() {
@@ -338,7 +338,7 @@ pub fn map_rig(motion: &Motion) -> Result<RigMap, PoseError> {
         world_positions(skel, None, &mut pos);
     }
     let body_length = path_length(skel, &pos, j(Point::Head), j(Point::LeftAnkle));
-    if !(body_length > 1e-6) || !body_length.is_finite() {
+    if !body_length.is_finite() || body_length <= 1e-6 {
         return Err(PoseError::Degenerate {
             length: body_length,
         });

@@ -10,8 +10,8 @@ use crate::store::FileState;
 use motionmap_proto as pb;
 use std::pin::Pin;
 use std::sync::Arc;
-use tokio_stream::wrappers::ReceiverStream;
 use tokio_stream::Stream;
+use tokio_stream::wrappers::ReceiverStream;
 use tonic::{Request, Response, Status};
 
 /// Largest request message accepted.
@@ -202,6 +202,11 @@ fn event(e: Event) -> pb::Event {
     }
 }
 
+/// The largest cell size whose map picture stays within the renderer's 4096 px.
+fn max_cell(map: &crate::som::Map) -> u32 {
+    (4096 / map.nx.max(map.ny).max(1)) as u32
+}
+
 /// Validates a frame count or cell size parameter with a default.
 fn size_or(v: u32, default: u32, max: u32, what: &str) -> Result<u32, Status> {
     match v {
@@ -314,6 +319,7 @@ impl pb::motion_map_server::MotionMap for Service {
         let r = req.into_inner();
         let cell = size_or(r.cell, 48, 256, "cell")?;
         let (g, counts) = self.archive.map_of(r.generation)?;
+        let cell = cell.min(max_cell(&g.map));
         let bytes = tokio::task::spawn_blocking(move || {
             render::map_png(&g.map, &g.clustering, cell, Some(&counts))
         })
@@ -330,6 +336,7 @@ impl pb::motion_map_server::MotionMap for Service {
         let k = size_or(r.subdivision, 4, 16, "subdivision")?;
         let cell = size_or(r.cell, 48, 256, "cell")?;
         let (g, _) = self.archive.map_of(r.generation)?;
+        let cell = cell.min(max_cell(&g.map));
         let a = self.archive.clone();
         let file = r.file.clone();
         let vectors = blocking(move || a.vectors(&file)).await?;

@@ -121,6 +121,9 @@ pub struct Snapshot {
     pub next_file_id: u32,
 }
 
+/// A sample with its source, as written to the store.
+pub type SampleRow<'a> = (Source, &'a [f32]);
+
 /// One indexed take to write: its record, vectors, new samples and nodes on the map.
 pub struct IndexedTake<'a> {
     pub record: &'a FileRecord,
@@ -135,7 +138,7 @@ pub struct NewGeneration<'a> {
     pub record: &'a GenerationRecord,
     pub bmus: &'a [(u32, Vec<u32>)],
     /// A re-selected sample set (with its ε) replacing the stored one.
-    pub samples: Option<(f32, &'a [(Source, &'a [f32])])>,
+    pub samples: Option<(f32, &'a [SampleRow<'a>])>,
 }
 
 /// The redb database.
@@ -295,10 +298,9 @@ impl Store {
             let mut vectors = txn.open_table(VECTORS)?;
             vectors.insert(id, encode_f32s(take.vectors).as_slice())?;
             let mut samples = txn.open_table(SAMPLES)?;
-            let mut seq = samples.last()?.map_or(0, |(k, _)| k.value() + 1);
-            for (src, v) in take.new_samples {
+            let first = samples.last()?.map_or(0, |(k, _)| k.value() + 1);
+            for (seq, (src, v)) in (first..).zip(take.new_samples) {
                 samples.insert(seq, encode_sample(src, v).as_slice())?;
-                seq += 1;
             }
         }
         if let Some((gen_id, nodes)) = take.bmus {
@@ -674,7 +676,7 @@ fn encode_u32s(v: &[u32]) -> Vec<u8> {
 }
 
 fn decode_u32s(v: &[u8], table: &'static str, file: u32) -> Result<Vec<u32>> {
-    if v.len() % 4 != 0 {
+    if !v.len().is_multiple_of(4) {
         return Err(Dec::new(v, table, file).corrupt("length is not a multiple of 4"));
     }
     Ok(v.chunks_exact(4)

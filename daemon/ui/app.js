@@ -238,8 +238,10 @@ function placeIcons() {
     img.title = `cluster ${cl.label}: icon node ${cl.icon_node}, ${cl.nodes} nodes`;
     img.dataset.node = cl.icon_node;
     img.dataset.label = cl.label;
-    img.style.left = `${Math.round(cx - size / 2)}px`;
-    img.style.top = `${Math.round(cy - size / 2)}px`;
+    // Centred on the icon node, but kept inside the map.
+    const { nx, ny } = state.map.grid;
+    img.style.left = `${Math.round(Math.min(Math.max(cx - size / 2, 0), nx * c - size))}px`;
+    img.style.top = `${Math.round(Math.min(Math.max(cy - size / 2, 0), ny * c - size))}px`;
     box.append(img);
   }
 }
@@ -295,8 +297,11 @@ function drawOverlay() {
   // Key badges: the order of the sequence.
   const keys = collapsedKeys();
   keys.forEach((k, i) => {
-    const [cx, cy] = nodeCentre(k);
-    const r = Math.max(7, c * 0.3);
+    // In the cell's top-left corner, so that an icon under it stays visible.
+    const [x, y] = nodeXY(k);
+    const r = Math.max(7, Math.min(12, c * 0.3));
+    const cx = x * c + Math.min(r + 1, c / 2);
+    const cy = y * c + Math.min(r + 1, c / 2);
     ctx.beginPath();
     ctx.arc(cx, cy, r, 0, 2 * Math.PI);
     ctx.fillStyle = KEY_COLOURS[i % KEY_COLOURS.length];
@@ -527,6 +532,7 @@ function renderResults() {
   const r = state.search;
   $('results-prev').disabled = !r || state.resultsOffset === 0;
   $('results-next').disabled = !r || state.resultsOffset + RESULTS_PAGE >= r.total;
+  $('results-prev').parentElement.hidden = !r || r.total <= RESULTS_PAGE;
   if (!r) {
     $('results-summary').textContent = state.keys.length ? '' : 'choose key postures';
     $('results-page').textContent = '';

@@ -9,7 +9,6 @@ use motionmap_daemon::som::Trainer;
 use motionmap_daemon::store::Store;
 use motionmap_daemon::{http, synth, watch};
 use std::path::Path;
-use std::future::IntoFuture;
 use std::process::ExitCode;
 use std::time::Duration;
 use tokio::net::TcpListener;
@@ -105,19 +104,24 @@ async fn run() -> anyhow::Result<()> {
         let _ = rx.wait_for(|&stop| stop).await;
     };
     let service = Service::new(archive.clone());
-    let grpc_server = tonic::transport::Server::builder()
-        .add_service(service.clone().server())
-        .serve_with_incoming_shutdown(
-            tokio_stream::wrappers::TcpListenerStream::new(grpc),
-            stopped(stop_rx.clone()),
-        );
-    let http_server = axum::serve(http, http::router(service))
-        .with_graceful_shutdown(stopped(stop_rx))
-        .into_future();
-    tokio::try_join!(
-        async { grpc_server.await.context("serving gRPC") },
-        async { http_server.await.context("serving the web UI") },
-    )?;
+    let grpc_server = async {
+        tonic::transport::Server::builder()
+            .add_service(service.clone().server())
+            .serve_with_incoming_shutdown(
+                tonic::transport::server::TcpIncoming::from(grpc).with_nodelay(Some(true)),
+                stopped(stop_rx.clone()),
+            )
+            .await
+            .context("serving gRPC")
+    };
+    let http_server = async {
+        axum::serve(http, http::router(service.clone()))
+            .with_graceful_shutdown(stopped(stop_rx.clone()))
+            .await
+            .context("serving the web UI")
+    };
+    // Either failing stops the daemon; both stop on the signal.
+    tokio::try_join!(grpc_server, http_server)?;
     archive.request_stop();
     tokio::task::spawn_blocking(move || drop(watcher)).await?;
     tracing::info!("stopped");

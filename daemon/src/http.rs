@@ -19,9 +19,9 @@
 //! | `GET /api/map` | `{generation, grid: {nx, ny}, labels: [label per node], borders: [bool per node], clusters: [{label, icon_node, nodes}], frame_counts: [per node], quantization_error, topographic_error, samples, neighbour_distance, t_step}` |
 //! | `GET /api/files?offset=&limit=&filter=` | `{total, offset, files: [{path, frames, state: "indexed"\|"pending"\|"failed", error, frame_time}]}`; `limit` ≤ 1000, default 200 |
 //! | `GET /api/icon/{node}.png?view=front\|side\|top&size=&generation=` | PNG; with a `generation` it is immutable (`Cache-Control: max-age=1 year, immutable` and an `ETag`), without one `no-cache` |
-//! | `GET /api/map.png?cell=&generation=` | PNG of the whole map (cached like icons) |
+//! | `GET /api/map.png?cell=&generation=` | PNG of the whole map (its frame counts change as takes are indexed: cached for a minute with a `generation`, else `no-cache`) |
 //! | `GET /api/trajectory.png?file=&cell=&subdivision=&generation=` | PNG of the map with the take's trajectory through virtual nodes |
-//! | `GET /api/trajectory?file=&generation=` | `{generation, file, frames, step, runs: [[node, first, last], ...]}`: the node of every frame (every `step`-th for very long takes), run-length coded |
+//! | `GET /api/trajectory?file=&generation=` | `{generation, file, frames, frame_time, step, runs: [[node, first, last], ...]}`: the node of every frame (every `step`-th for very long takes), run-length coded |
 //! | `GET /api/locate?file=&frame=` | `{generation, node, x, y}` |
 //! | `GET /api/expand?node=&threshold=&generation=` | `{generation, node, threshold, nodes: [...]}` |
 //! | `GET /api/search?keys=1,2&threshold=&max_frames=&generation=&offset=&limit=` | `{generation, keys, threshold, files, total, offset, segments: [{file, start, end, frames}], expanded: [[...] per collapsed key]}`; `limit` default 100, ≤ 10000 |
@@ -579,23 +579,19 @@ async fn icon(
     Ok(png_response(img.png, etag))
 }
 
-async fn map_png(State(st): State<Shared>, headers: HeaderMap, p: Params) -> ApiResult {
+async fn map_png(State(st): State<Shared>, p: Params) -> ApiResult {
     p.only(&["cell", "generation"])?;
     let cell = p.u32_or("cell", 0)?;
     let generation = p.generation()?;
-    let etag = (generation != 0).then(|| format!("\"map-g{generation}-c{cell}\""));
-    if let Some(r) = not_modified(&headers, &etag) {
-        return Ok(r);
-    }
     let img = MotionMap::render_map(
         &st.service,
         Request::new(pb::RenderMapRequest { generation, cell }),
     )
     .await?
     .into_inner();
-    // Frame counts change as takes are indexed within a generation: pinned for a minute only.
     let mut r = png_response(img.png, None);
-    if etag.is_some() {
+    if generation != 0 {
+        // Frame counts change as takes are indexed within a generation: a minute at most.
         r.headers_mut().insert(
             header::CACHE_CONTROL,
             HeaderValue::from_static("public, max-age=60"),

@@ -158,11 +158,15 @@ async fn shared_takes_are_indexed_searched_and_cut() {
     assert_eq!(cli_loc["y"], a.node / grid.nx);
 
     let found = client.search(search_req(&[a.node, b.node])).await.unwrap();
+    // The take itself holds a segment from a frame on node a to a later frame on node b
+    // (which one survives the shortest-segment rule depends on the map).
     let own = found
         .segments
         .iter()
-        .find(|s| s.file == take && s.start <= f30 && f30 <= s.end)
+        .find(|s| s.file == take)
         .unwrap_or_else(|| panic!("the take's own segment is missing: {found:?}"));
+    assert_eq!(client.locate(take, own.start).await.unwrap().node, a.node);
+    assert_eq!(client.locate(take, own.end).await.unwrap().node, b.node);
     assert!(found.files >= 1 && found.files as usize <= found.segments.len());
     let keys = format!("{},{}", a.node, b.node);
     let cli = cli_json(&daemon, &["search", "--keys", &keys]);
@@ -378,6 +382,40 @@ async fn takes_added_changed_renamed_deleted_and_broken_while_running() {
     }
     assert!(daemon.log_text().matches("indexed").count() >= 1);
     client.locate("cmu/renamed.bvh", 10).await.unwrap();
+
+    // Symlinks out of the archive are not followed (neither a linked take nor a linked
+    // folder); a take written after them shows that the watcher has looked.
+    let outside = dir.join("outside");
+    std::fs::create_dir_all(&outside).unwrap();
+    synth_take(&outside.join("o.bvh"), &[(Action::Walk, 100)], Rig::Cmu, 3);
+    std::os::unix::fs::symlink(outside.join("o.bvh"), archive.join("link.bvh")).unwrap();
+    std::os::unix::fs::symlink(&outside, archive.join("linked-dir")).unwrap();
+    synth_take(
+        &archive.join("after.bvh"),
+        &[(Action::Sit, 100)],
+        Rig::Mixamo,
+        4,
+    );
+    wait_for(&client, &daemon, 30, "the take after the links", |s| {
+        s.files_indexed == 5
+    })
+    .await;
+    let paths: Vec<String> = client
+        .list_all_files("")
+        .await
+        .unwrap()
+        .into_iter()
+        .map(|f| f.path)
+        .collect();
+    assert!(
+        !paths.iter().any(|p| p.contains("link")),
+        "followed a symlink: {paths:?}"
+    );
+    std::fs::remove_file(archive.join("after.bvh")).unwrap();
+    wait_for(&client, &daemon, 30, "the removal", |s| {
+        s.files_indexed == 4
+    })
+    .await;
 
     // Deleted: gone from files and from every search.
     std::fs::remove_file(&landed).unwrap();

@@ -165,9 +165,21 @@ async fn web_ui_in_headless_chromium() {
         threshold,
         ..Default::default()
     };
+    // Icons are about 1.4 cells wide: prefer icons whose neighbours leave them uncovered, so
+    // that the browser's click lands on the icon meant.
+    let apart = |a: u32, b: u32| {
+        let (ax, ay, bx, by) = (a as i64 % nx, a as i64 / nx, b as i64 % nx, b as i64 / nx);
+        (ax - bx).abs().max((ay - by).abs()) >= 2
+    };
+    let clear: Vec<u32> = icons
+        .iter()
+        .copied()
+        .filter(|&a| icons.iter().all(|&b| a == b || apart(a, b)))
+        .collect();
+    let candidates = if clear.len() >= 2 { &clear } else { &icons };
     let mut best: Option<(u32, u64, u32, u32)> = None;
-    for &a in &icons {
-        for &b in &icons {
+    for &a in candidates {
+        for &b in candidates {
             if a == b {
                 continue;
             }
@@ -220,12 +232,7 @@ async fn web_ui_in_headless_chromium() {
     };
 
     // A node to hover, clear of the icons (which cover about 1.5 cells around their node).
-    let far_from_icons = |n: u32| {
-        let (x, y) = (n as i64 % nx, n as i64 / nx);
-        icons
-            .iter()
-            .all(|&i| (i as i64 % nx - x).abs().max((i as i64 / nx - y).abs()) >= 2)
-    };
+    let far_from_icons = |n: u32| icons.iter().all(|&i| apart(i, n));
     let hover = (0..grid.nx * grid.ny)
         .find(|&n| far_from_icons(n))
         .unwrap_or(icons[0]);

@@ -228,6 +228,23 @@ pub fn select(dim: usize, eps: f32, takes: &[(u32, &[f32])]) -> SampleSet {
     set
 }
 
+/// The number of samples [`select`] would pick, or `None` as soon as it exceeds `cap`
+/// (a too-small ε makes the scan slow, and the bisection only needs to know it is too many).
+fn count_capped(dim: usize, eps: f32, takes: &[(u32, &[f32])], cap: usize) -> Option<usize> {
+    let mut set = SampleSet::new(dim, eps);
+    for &(_, vectors) in takes {
+        for x in vectors.chunks_exact(dim) {
+            if !set.covers(x) {
+                set.push(x, Source { file: 0, frame: 0 });
+                if set.len() > cap {
+                    return None;
+                }
+            }
+        }
+    }
+    Some(set.len())
+}
+
 /// Finds ε by bisection so that [`select`] yields about `target` samples (the closest count
 /// found in 40 halvings; exact when some ε gives it).
 pub fn eps_for_target(dim: usize, takes: &[(u32, &[f32])], target: usize) -> f32 {
@@ -244,20 +261,18 @@ pub fn eps_for_target(dim: usize, takes: &[(u32, &[f32])], target: usize) -> f32
         .sqrt();
     let (mut lo, mut hi) = (0.0f32, 2.0 * max_norm + 1e-6);
     let mut best = (usize::MAX, hi);
+    let cap = target.saturating_mul(2).max(target + 16);
     for _ in 0..40 {
         let mid = 0.5 * (lo + hi);
-        let n = select(dim, mid, takes).len();
-        let miss = n.abs_diff(target);
+        let n = count_capped(dim, mid, takes, cap);
+        let miss = n.map_or(usize::MAX - 1, |n| n.abs_diff(target));
         if miss < best.0 || (miss == best.0 && mid < best.1) {
             best = (miss, mid);
         }
-        if n == target {
-            break;
-        }
-        if n > target {
-            lo = mid;
-        } else {
-            hi = mid;
+        match n {
+            Some(n) if n == target => break,
+            Some(n) if n < target => hi = mid,
+            _ => lo = mid,
         }
     }
     best.1

@@ -586,6 +586,27 @@ function renderResults() {
   });
 }
 
+// Parsed previews of recent segments, so that re-listing (paging, widening T) does not fetch
+// and parse the same BVH again.
+const figureCache = new Map();
+const FIGURE_CACHE_SIZE = 60;
+
+async function segmentFigure(seg, w, h) {
+  const key = `${seg.file}#${seg.start}-${seg.end}@${w}x${h}`;
+  if (figureCache.has(key)) {
+    const f = figureCache.get(key);
+    figureCache.delete(key);
+    figureCache.set(key, f); // most recent last
+    return f;
+  }
+  const r = await fetch(exportUrl(seg));
+  if (!r.ok) throw new Error((await r.json()).error || r.statusText);
+  const f = figureOf(parseBvh(await r.text()), w, h);
+  figureCache.set(key, f);
+  while (figureCache.size > FIGURE_CACHE_SIZE) figureCache.delete(figureCache.keys().next().value);
+  return f;
+}
+
 class Preview {
   constructor(canvas, seg, label) {
     this.canvas = canvas;
@@ -604,13 +625,11 @@ class Preview {
     ctx.fillStyle = '#f4f4f1';
     ctx.fillRect(0, 0, 96, 96);
     try {
-      const r = await fetch(exportUrl(this.seg));
-      if (!r.ok) throw new Error((await r.json()).error || r.statusText);
-      const bvh = parseBvh(await r.text());
-      this.figure = figureOf(bvh, this.canvas.width, this.canvas.height);
-      this.canvas.dataset.frames = bvh.frames;
-      this.canvas.dataset.frameTime = bvh.frameTime;
-      this.label.textContent += ` · ${(bvh.frames * bvh.frameTime).toFixed(2)} s`;
+      const f = await segmentFigure(this.seg, this.canvas.width, this.canvas.height);
+      this.figure = f;
+      this.canvas.dataset.frames = f.frames;
+      this.canvas.dataset.frameTime = f.frameTime;
+      this.label.textContent += ` · ${(f.frames * f.frameTime).toFixed(2)} s`;
       this.t0 = performance.now();
       startAnimation();
     } catch (e) {

@@ -165,7 +165,17 @@ pub enum PoseError {
     Degenerate { length: f32 },
     #[error("value {value} in frame {frame} is not a finite number")]
     NotFinite { frame: usize, value: f32 },
+    #[error(
+        "frame {frame}: a body point lies {reach} body lengths from the pelvis (at most {MAX_REACH}): the take's values are out of range"
+    )]
+    OutOfReach { frame: usize, reach: f32 },
 }
+
+/// Farthest a body point may lie from the pelvis, in body lengths. Real postures stay within
+/// about one; huge (but finite) channel values could otherwise overflow forward kinematics
+/// into infinities and NaNs, or give vectors whose squared distances overflow, and poison the
+/// samples and the map.
+pub const MAX_REACH: f32 = 1000.0;
 
 /// Which world axis points up in a rig.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -371,6 +381,13 @@ pub fn posture_vectors(motion: &Motion) -> Result<Vec<f32>, PoseError> {
                 posture_of(&rig, &pos, row);
             }
         });
+    // `!(|v| <= MAX_REACH)` also catches NaN.
+    if let Some(i) = out.iter().position(|v| !(v.abs() <= MAX_REACH)) {
+        return Err(PoseError::OutOfReach {
+            frame: i / DIM,
+            reach: out[i].abs(),
+        });
+    }
     Ok(out)
 }
 
@@ -454,6 +471,49 @@ mod tests {
                 bases.iter().any(|b| candidates(b, side).contains(&n)),
                 "{name}"
             );
+        }
+    }
+}
+
+#[cfg(test)]
+mod overflow_tests {
+    use super::*;
+    use crate::bvh;
+    use crate::synth::{self, Action, Clip, Rig, TakeSpec};
+
+    /// A two-frame take of `rig` whose second frame has every value replaced by `value`.
+    fn take_with_second_frame(rig: Rig, value: &str) -> bvh::Motion {
+        let spec = TakeSpec::new(
+            rig,
+            vec![Clip {
+                action: Action::Walk,
+                frames: 2,
+            }],
+        );
+        let text = synth::take(&spec);
+        let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+        let last = lines.last_mut().unwrap();
+        *last = last
+            .split_whitespace()
+            .map(|_| value)
+            .collect::<Vec<_>>()
+            .join(" ");
+        bvh::parse((lines.join("\n") + "\n").as_bytes()).unwrap()
+    }
+
+    #[test]
+    fn huge_finite_values_never_give_non_finite_postures() {
+        for rig in Rig::all() {
+            for value in ["3e38", "-3.4e38", "1e30", "1e20"] {
+                let m = take_with_second_frame(rig, value);
+                match posture_vectors(&m) {
+                    Ok(v) => assert!(
+                        v.iter().all(|x| x.is_finite()),
+                        "{rig:?} with {value}: non-finite posture"
+                    ),
+                    Err(e) => assert!(e.to_string().contains("frame 1"), "{rig:?}: {e}"),
+                }
+            }
         }
     }
 }

@@ -1,0 +1,330 @@
+//! The pipeline benchmark: every stage's throughput on the shared takes and on a synthetic
+//! archive of a million frames (four rigs), the real daemon's cold index until settled with
+//! its peak memory and database size, search latency by key count, and the sample-selection
+//! curve.
+//!
+//! `cargo bench --bench pipeline` (builds the release `motionmapd` first; the synthetic
+//! archive is written once to `target/bench-archive-1m`). `-- --quick` skips the 1 M part.
+
+use motionmap_client::Client;
+use motionmap_daemon::bmu::BmuSearcher;
+use motionmap_daemon::som::{self, TrainConfig};
+use motionmap_daemon::store::{FileRecord, FileState, IndexedTake, Store};
+use motionmap_daemon::{bvh, pose, samples, synth};
+use motionmap_proto as pb;
+use motionmap_tests::{Daemon, shared_takes, temp_dir};
+use rayon::prelude::*;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+fn build_daemon() {
+    let status = std::process::Command::new(env!("CARGO"))
+        .args([
+            "build",
+            "--release",
+            "-p",
+            "motionmap-daemon",
+            "--bin",
+            "motionmapd",
+        ])
+        .status()
+        .expect("cargo build");
+    assert!(status.success(), "building motionmapd failed");
+}
+
+fn rate(n: usize, d: Duration) -> String {
+    let r = n as f64 / d.as_secs_f64();
+    if r > 1e6 {
+        format!("{:.2} M/s", r / 1e6)
+    } else {
+        format!("{:.0} k/s", r / 1e3)
+    }
+}
+
+/// Every stage in-process over `files`; returns the posture vectors.
+fn stages(label: &str, files: &[PathBuf]) -> Vec<Vec<f32>> {
+    let t = Instant::now();
+    let bytes: Vec<Vec<u8>> = files.iter().map(|p| std::fs::read(p).unwrap()).collect();
+    let read = t.elapsed();
+    let mb: usize = bytes.iter().map(Vec::len).sum();
+    let t = Instant::now();
+    let motions: Vec<bvh::Motion> = bytes.par_iter().map(|b| bvh::parse(b).unwrap()).collect();
+    let parse = t.elapsed();
+    drop(bytes);
+    let frames: usize = motions.iter().map(|m| m.frames).sum();
+    let t = Instant::now();
+    let vectors: Vec<Vec<f32>> = motions
+        .iter()
+        .map(|m| pose::posture_vectors(m).unwrap())
+        .collect();
+    let posture = t.elapsed();
+    drop(motions);
+    let input: Vec<(u32, &[f32])> = vectors
+        .iter()
+        .enumerate()
+        .map(|(i, v)| (i as u32, v.as_slice()))
+        .collect();
+    let target = (frames / 75).clamp(8, 1500);
+    let t = Instant::now();
+    let eps = samples::eps_for_target(pose::DIM, &input, target);
+    let bisect = t.elapsed();
+    let t = Instant::now();
+    let set = samples::select(pose::DIM, eps, &input);
+    let select = t.elapsed();
+    let cfg = TrainConfig::for_samples(set.len());
+    let t = Instant::now();
+    let map = som::train(set.vectors(), pose::DIM, &cfg, &mut |_, _| true).unwrap();
+    let train = t.elapsed();
+    let searcher = BmuSearcher::new(&map);
+    let t = Instant::now();
+    let bmus: Vec<Vec<u32>> = vectors.iter().map(|v| searcher.bmus(v)).collect();
+    let bmu = t.elapsed();
+    let dir = temp_dir("bench-store");
+    let store = Store::open(&dir.join("s.redb")).unwrap();
+    let t = Instant::now();
+    for (i, (v, b)) in vectors.iter().zip(&bmus).enumerate() {
+        let record = FileRecord {
+            id: i as u32,
+            path: format!("f{i}.bvh"),
+            size: 0,
+            mtime_ns: 0,
+            hash: 0,
+            state: FileState::Indexed,
+            frames: (v.len() / pose::DIM) as u32,
+            frame_time: 0.03,
+            error: None,
+        };
+        store
+            .put_indexed(&IndexedTake {
+                record: &record,
+                vectors: v,
+                new_samples: &[],
+                bmus: Some((1, b)),
+            })
+            .unwrap();
+    }
+    let store_t = t.elapsed();
+    drop(store);
+    let _ = std::fs::remove_dir_all(&dir);
+    println!(
+        "## stages, {label}: {} files, {frames} frames, {:.0} MB",
+        files.len(),
+        mb as f64 / 1e6
+    );
+    println!("| stage | time | throughput |\n| --- | --- | --- |");
+    println!(
+        "| read files | {read:.2?} | {:.0} MB/s |",
+        mb as f64 / 1e6 / read.as_secs_f64()
+    );
+    println!(
+        "| parse (2 threads) | {parse:.2?} | {:.0} MB/s, {} frames |",
+        mb as f64 / 1e6 / parse.as_secs_f64(),
+        rate(frames, parse)
+    );
+    println!(
+        "| posture vectors | {posture:.2?} | {} frames |",
+        rate(frames, posture)
+    );
+    println!("| ε bisection for {target} samples | {bisect:.2?} | |");
+    println!(
+        "| sample selection ({} samples) | {select:.2?} | {} frames |",
+        set.len(),
+        rate(frames, select)
+    );
+    println!(
+        "| SOM {}x{} online, {} epochs | {train:.2?} | |",
+        cfg.nx, cfg.ny, cfg.epochs
+    );
+    println!(
+        "| BMU ({} nodes) | {bmu:.2?} | {} frames |",
+        map.len(),
+        rate(frames, bmu)
+    );
+    println!(
+        "| store (one transaction per take) | {store_t:.2?} | {} frames |",
+        rate(frames, store_t)
+    );
+    vectors
+}
+
+/// The selection curve: time of ε bisection + selection on growing prefixes.
+fn selection_curve(vectors: &[Vec<f32>]) {
+    println!(
+        "## sample selection scaling\n| frames | samples | bisection | selection |\n| --- | --- | --- | --- |"
+    );
+    for want in [100_000usize, 300_000, 1_000_000] {
+        let mut input = Vec::new();
+        let mut frames = 0;
+        for (i, v) in vectors.iter().enumerate() {
+            if frames >= want {
+                break;
+            }
+            frames += v.len() / pose::DIM;
+            input.push((i as u32, v.as_slice()));
+        }
+        if frames < want {
+            break;
+        }
+        let target = (frames / 75).clamp(8, 1500);
+        let t = Instant::now();
+        let eps = samples::eps_for_target(pose::DIM, &input, target);
+        let bisect = t.elapsed();
+        let t = Instant::now();
+        let n = samples::select(pose::DIM, eps, &input).len();
+        println!("| {frames} | {n} | {bisect:.2?} | {:.2?} |", t.elapsed());
+    }
+}
+
+fn peak_rss_kib(pid: u32) -> u64 {
+    std::fs::read_to_string(format!("/proc/{pid}/status"))
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find_map(|l| l.strip_prefix("VmHWM:"))
+                .and_then(|v| v.trim().trim_end_matches(" kB").trim().parse().ok())
+        })
+        .unwrap_or(0)
+}
+
+fn dir_size(p: &Path) -> u64 {
+    std::fs::metadata(p).map(|m| m.len()).unwrap_or(0)
+}
+
+async fn daemon_run(label: &str, archive: &Path, files: u64) {
+    let dir = temp_dir("bench-pipeline");
+    let db = dir.join("index.redb");
+    let t0 = Instant::now();
+    let daemon = Daemon::start(archive, &db, &[]);
+    let client = Client::connect(&daemon.url).await.unwrap();
+    let mut indexed_at = None;
+    loop {
+        let s = client.status().await.unwrap();
+        if indexed_at.is_none() && s.files_indexed + s.files_failed == files {
+            indexed_at = Some(t0.elapsed());
+        }
+        if indexed_at.is_some() && s.generation >= 1 && !s.training {
+            break;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(1800), "timed out: {s:?}");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    let settled = t0.elapsed();
+    let s = client.status().await.unwrap();
+    let rss = peak_rss_kib(daemon.pid());
+    println!("## daemon cold index, {label}");
+    println!(
+        "{} takes, {} frames: indexed after {:.2?}, settled (first map, {} samples, {}x{}) after {settled:.2?}; peak RSS {:.0} MiB; db {:.0} MB",
+        s.files_indexed,
+        s.frames,
+        indexed_at.unwrap(),
+        s.samples,
+        s.grid.unwrap().nx,
+        s.grid.unwrap().ny,
+        rss as f64 / 1024.0,
+        dir_size(&db) as f64 / 1e6
+    );
+    // Search latency: keys from the takes' own frames, 1, 2 and 4 keys, T = 0 and widened.
+    let listed = client.list_files("", 0, 400).await.unwrap().files;
+    let mut keysets: Vec<Vec<u32>> = Vec::new();
+    for f in listed.iter().filter(|f| f.frames >= 10).take(200) {
+        let mut ks = Vec::new();
+        for q in [1, 3, 5, 7] {
+            ks.push(
+                client
+                    .locate(&f.path, f.frames as u32 * q / 8)
+                    .await
+                    .unwrap()
+                    .node,
+            );
+        }
+        keysets.push(ks);
+    }
+    let step = 0.12f32;
+    println!("| keys | T | p50 | p99 | mean segments |\n| --- | --- | --- | --- | --- |");
+    for n in [1usize, 2, 4] {
+        for t in [0.0, step] {
+            let mut lat = Vec::new();
+            let mut segs = 0usize;
+            for round in 0..5 {
+                for ks in &keysets {
+                    let keys: Vec<u32> = if n == 4 {
+                        ks.clone()
+                    } else if n == 2 {
+                        vec![ks[1], ks[3]]
+                    } else {
+                        vec![ks[(round) % 4]]
+                    };
+                    let t0 = Instant::now();
+                    let r = client
+                        .search(pb::SearchRequest {
+                            keys,
+                            threshold: t,
+                            limit: 100,
+                            ..Default::default()
+                        })
+                        .await
+                        .unwrap();
+                    lat.push(t0.elapsed());
+                    segs += r.total as usize;
+                }
+            }
+            lat.sort();
+            println!(
+                "| {n} | {t} | {:.0?} | {:.0?} | {:.0} |",
+                lat[lat.len() / 2],
+                lat[lat.len() * 99 / 100],
+                segs as f64 / lat.len() as f64
+            );
+        }
+    }
+    drop(daemon);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Writes (once) a synthetic archive of at least `frames` frames.
+fn synthetic_archive(frames: usize) -> (PathBuf, Vec<PathBuf>) {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/bench-archive-1m");
+    let per_file = 500;
+    let files = frames.div_ceil(per_file);
+    let marker = dir.join(format!(".complete-{files}x{per_file}"));
+    if !marker.exists() {
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let t = Instant::now();
+        let specs = synth::archive_specs(files, per_file, 11);
+        specs.par_iter().for_each(|(rel, spec)| {
+            let p = dir.join(rel);
+            std::fs::create_dir_all(p.parent().unwrap()).unwrap();
+            std::fs::write(&p, synth::take(spec)).unwrap();
+        });
+        std::fs::write(&marker, b"").unwrap();
+        eprintln!("wrote {files} synthetic takes in {:.1?}", t.elapsed());
+    }
+    let mut paths = Vec::new();
+    for (rel, _) in synth::archive_specs(files, per_file, 11) {
+        paths.push(dir.join(rel));
+    }
+    paths.sort();
+    (dir, paths)
+}
+
+#[tokio::main]
+async fn main() {
+    if std::env::args().any(|a| a == "--list") {
+        return;
+    }
+    let quick = std::env::args().any(|a| a == "--quick");
+    build_daemon();
+    let shared = shared_takes().expect("the shared takes in ../shared/data");
+    stages("shared Bandai-1", &shared);
+    let archive = shared[0].parent().unwrap().to_path_buf();
+    daemon_run("shared Bandai-1", &archive, shared.len() as u64).await;
+    if quick {
+        return;
+    }
+    let (dir, files) = synthetic_archive(1_000_000);
+    let vectors = stages("synthetic 1M frames", &files);
+    selection_curve(&vectors);
+    drop(vectors);
+    daemon_run("synthetic 1M frames", &dir, files.len() as u64).await;
+}

@@ -219,6 +219,52 @@ async fn shared_takes_are_indexed_searched_and_cut() {
     assert_eq!(j["bytes"].as_u64().unwrap() as usize, bytes.len());
     assert_eq!(std::fs::read(&out).unwrap(), bytes);
 
+    // Pictures through the CLI: PNGs of the documented sizes.
+    let png_size = |path: &Path| {
+        let b = std::fs::read(path).unwrap();
+        assert_eq!(
+            &b[..8],
+            b"\x89PNG\r\n\x1a\n",
+            "{} is not a PNG",
+            path.display()
+        );
+        let be = |at: usize| u32::from_be_bytes([b[at], b[at + 1], b[at + 2], b[at + 3]]);
+        (be(16), be(20))
+    };
+    let map_png = dir.join("map.png");
+    cli_json(&daemon, &["map", "-o", map_png.to_str().unwrap()]);
+    let (w, h) = png_size(&map_png);
+    assert!(w >= grid.nx * 48 && h >= grid.ny * 48, "{w}x{h}");
+    let icon_png = dir.join("icon.png");
+    let node = a.node.to_string();
+    cli_json(
+        &daemon,
+        &[
+            "icon",
+            "--node",
+            &node,
+            "--view",
+            "side",
+            "--size",
+            "96",
+            "-o",
+            icon_png.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(png_size(&icon_png), (96, 96));
+    let traj_png = dir.join("trajectory.png");
+    cli_json(
+        &daemon,
+        &[
+            "trajectory",
+            "--file",
+            take,
+            "-o",
+            traj_png.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(png_size(&traj_png), (w, h));
+
     // Bad requests get clear errors.
     let e = client
         .search(search_req(&[grid.nx * grid.ny + 5]))

@@ -381,8 +381,7 @@ pub fn posture_vectors(motion: &Motion) -> Result<Vec<f32>, PoseError> {
                 posture_of(&rig, &pos, row);
             }
         });
-    // `!(|v| <= MAX_REACH)` also catches NaN.
-    if let Some(i) = out.iter().position(|v| !(v.abs() <= MAX_REACH)) {
+    if let Some(i) = out.iter().position(|v| v.is_nan() || v.abs() > MAX_REACH) {
         return Err(PoseError::OutOfReach {
             frame: i / DIM,
             reach: out[i].abs(),
@@ -502,16 +501,26 @@ mod overflow_tests {
     }
 
     #[test]
-    fn huge_finite_values_never_give_non_finite_postures() {
+    fn huge_finite_values_are_refused_not_passed_on() {
+        // Found while writing the fuzz target's check on posture vectors: 3e38 in every
+        // channel of a frame overflowed forward kinematics into infinities and NaNs, which
+        // went on into the samples and the map.
         for rig in Rig::all() {
-            for value in ["3e38", "-3.4e38", "1e30", "1e20"] {
+            assert!(posture_vectors(&take_with_second_frame(rig, "0")).is_ok());
+            for value in ["3e38", "-3.4e38", "1e30", "1e20", "1e9"] {
                 let m = take_with_second_frame(rig, value);
                 match posture_vectors(&m) {
                     Ok(v) => assert!(
-                        v.iter().all(|x| x.is_finite()),
-                        "{rig:?} with {value}: non-finite posture"
+                        v.iter().all(|x| x.abs() <= MAX_REACH),
+                        "{rig:?} with {value}: a posture out of reach"
                     ),
-                    Err(e) => assert!(e.to_string().contains("frame 1"), "{rig:?}: {e}"),
+                    Err(e) => {
+                        assert!(
+                            matches!(e, PoseError::OutOfReach { frame: 1, .. }),
+                            "{rig:?} with {value}: {e}"
+                        );
+                        assert!(e.to_string().starts_with("frame 1: "), "{e}");
+                    }
                 }
             }
         }

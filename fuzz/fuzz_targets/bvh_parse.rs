@@ -1,8 +1,8 @@
 //! The BVH parser, the posture vectors and the segment cutter on arbitrary bytes.
 //!
 //! Nothing may panic. When the bytes parse, the parse must be self-consistent, the header-only
-//! parse must agree with it, posture vectors (when the rig maps) must be finite and of the
-//! right size, and every in-range cut must re-parse to exactly the cut frames; out-of-range
+//! parse must agree with it, posture vectors (when the rig maps) must be finite, within
+//! `pose::MAX_REACH` and of the right size, and every in-range cut must re-parse to exactly the cut frames; out-of-range
 //! cuts must be refused.
 
 #![no_main]
@@ -71,8 +71,8 @@ fuzz_target!(|data: &[u8]| {
         Ok(vectors) => {
             assert_eq!(vectors.len(), motion.frames * pose::DIM);
             assert!(
-                vectors.iter().all(|v| v.is_finite()),
-                "a posture vector that is not finite"
+                vectors.iter().all(|v| v.abs() <= pose::MAX_REACH),
+                "a posture vector that is not finite or out of reach"
             );
         }
         Err(e) => assert!(!e.to_string().is_empty()),

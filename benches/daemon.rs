@@ -12,21 +12,6 @@ use std::time::{Duration, Instant};
 const CLIENTS: usize = 8;
 const QUERIES_PER_CLIENT: usize = 2500;
 
-fn build_daemon() {
-    let status = std::process::Command::new(env!("CARGO"))
-        .args([
-            "build",
-            "--release",
-            "-p",
-            "motionmap-daemon",
-            "--bin",
-            "motionmapd",
-        ])
-        .status()
-        .expect("cargo build");
-    assert!(status.success(), "building motionmapd failed");
-}
-
 async fn wait(client: &Client, done: impl Fn(&pb::StatusReply) -> bool) -> Duration {
     let t = Instant::now();
     loop {
@@ -49,7 +34,7 @@ async fn main() {
     if std::env::args().any(|a| a == "--list") {
         return;
     }
-    build_daemon();
+    motionmap_tests::build_release_daemon();
     let takes = shared_takes().expect("the shared takes in ../shared/data");
     let dir = temp_dir("bench-daemon");
     let archive = dir.join("archive");

@@ -17,21 +17,6 @@ use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-fn build_daemon() {
-    let status = std::process::Command::new(env!("CARGO"))
-        .args([
-            "build",
-            "--release",
-            "-p",
-            "motionmap-daemon",
-            "--bin",
-            "motionmapd",
-        ])
-        .status()
-        .expect("cargo build");
-    assert!(status.success(), "building motionmapd failed");
-}
-
 fn rate(n: usize, d: Duration) -> String {
     let r = n as f64 / d.as_secs_f64();
     if r > 1e6 {
@@ -314,7 +299,7 @@ async fn main() {
         return;
     }
     let quick = std::env::args().any(|a| a == "--quick");
-    build_daemon();
+    motionmap_tests::build_release_daemon();
     let shared = shared_takes().expect("the shared takes in ../shared/data");
     stages("shared Bandai-1", &shared);
     let archive = shared[0].parent().unwrap().to_path_buf();

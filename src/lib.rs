@@ -1,7 +1,8 @@
 //! Shared support for the end-to-end tests in `tests/` and the benches in `benches/`:
 //! where the shared real-data archive lives.
 
-use std::path::PathBuf;
+use motionmap_daemon::synth::{self, Action, Clip, Rig, TakeSpec};
+use std::path::{Path, PathBuf};
 
 /// The shared Bandai-Namco takes (`../shared/data/bandai-namco-1/data` from the workspace).
 /// Under CI (`CI=true`) a missing archive is a failure, elsewhere it returns `None`.
@@ -29,6 +30,44 @@ pub fn shared_takes() -> Option<Vec<PathBuf>> {
         .collect();
     files.sort();
     Some(files)
+}
+
+/// A synthetic take of `clips` (action, frames at the rig's rate) on `rig`.
+pub fn synth_spec(rig: Rig, clips: &[(Action, usize)], seed: u64) -> TakeSpec {
+    TakeSpec {
+        seed,
+        ..TakeSpec::new(
+            rig,
+            clips
+                .iter()
+                .map(|&(action, frames)| Clip { action, frames })
+                .collect(),
+        )
+    }
+}
+
+/// Writes a synthetic take under another name and renames it into place, as a capture tool
+/// finishes a take.
+pub fn write_take(path: &Path, spec: &TakeSpec) {
+    let part = path.with_extension("part");
+    std::fs::write(&part, synth::take(spec)).expect("write take");
+    std::fs::rename(&part, path).expect("rename take");
+}
+
+/// Builds the release `motionmapd` (the benches run it).
+pub fn build_release_daemon() {
+    let status = std::process::Command::new(std::env::var("CARGO").unwrap_or("cargo".into()))
+        .args([
+            "build",
+            "--release",
+            "-p",
+            "motionmap-daemon",
+            "--bin",
+            "motionmapd",
+        ])
+        .status()
+        .expect("cargo build");
+    assert!(status.success(), "building motionmapd failed");
 }
 
 /// A binary of the workspace, built next to the test executables (`target/<profile>/NAME`).
@@ -75,6 +114,16 @@ impl Daemon {
     /// Starts the daemon on `archive` with database `db` (plus extra flags) and waits until
     /// it reports its bound address.
     pub fn start(archive: &std::path::Path, db: &std::path::Path, extra: &[&str]) -> Daemon {
+        Daemon::start_args(
+            archive,
+            db,
+            &[&["--listen", "127.0.0.1:0", "--http", "127.0.0.1:0"], extra].concat(),
+        )
+    }
+
+    /// Like [`Daemon::start`] without the default `--listen 127.0.0.1:0 --http 127.0.0.1:0`:
+    /// `args` choose the addresses (the daemon's own defaults otherwise).
+    pub fn start_args(archive: &std::path::Path, db: &std::path::Path, args: &[&str]) -> Daemon {
         use std::io::BufRead;
         let log = db.with_extension(format!(
             "log.{}",
@@ -88,15 +137,8 @@ impl Daemon {
             .arg(archive)
             .arg("--db")
             .arg(db)
-            .args([
-                "--listen",
-                "127.0.0.1:0",
-                "--http",
-                "127.0.0.1:0",
-                "--settle-ms",
-                "150",
-            ])
-            .args(extra)
+            .args(["--settle-ms", "150"])
+            .args(args)
             .env("MOTIONMAP_LOG", "info")
             .stdout(std::process::Stdio::piped())
             .stderr(std::fs::File::create(&log).expect("log file"))

@@ -3,9 +3,9 @@
 
 use motionmap_client::Client;
 use motionmap_daemon::bvh;
-use motionmap_daemon::synth::{self, Action, Clip, Rig, TakeSpec};
+use motionmap_daemon::synth::{Action, Rig};
 use motionmap_proto as pb;
-use motionmap_tests::{Daemon, shared_takes, temp_dir, workspace_bin};
+use motionmap_tests::{Daemon, shared_takes, synth_spec, temp_dir, workspace_bin, write_take};
 use serde_json::Value;
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -76,20 +76,7 @@ fn copy_shared_takes(to: &Path) -> usize {
 }
 
 fn synth_take(path: &Path, clips: &[(Action, usize)], rig: Rig, seed: u64) {
-    let spec = TakeSpec {
-        seed,
-        ..TakeSpec::new(
-            rig,
-            clips
-                .iter()
-                .map(|&(action, frames)| Clip { action, frames })
-                .collect(),
-        )
-    };
-    // Written under another name and renamed, as a capture tool would finish a take.
-    let part = path.with_extension("part");
-    std::fs::write(&part, synth::take(&spec)).unwrap();
-    std::fs::rename(&part, path).unwrap();
+    write_take(path, &synth_spec(rig, clips, seed));
 }
 
 fn search_req(keys: &[u32]) -> pb::SearchRequest {

@@ -5,21 +5,9 @@
 use motionmap_daemon::bmu::BmuSearcher;
 use motionmap_daemon::index::{self, Index, Query, Segment};
 use motionmap_daemon::som::{self, TrainConfig, Trainer};
-use motionmap_daemon::synth::{self, Action, Clip, Rig, TakeSpec};
+use motionmap_daemon::synth::{self, Action, Rig, TakeSpec};
 use motionmap_daemon::{bvh, pose, samples};
-
-fn spec(rig: Rig, clips: &[(Action, usize)], seed: u64) -> TakeSpec {
-    TakeSpec {
-        seed,
-        ..TakeSpec::new(
-            rig,
-            clips
-                .iter()
-                .map(|&(action, frames)| Clip { action, frames })
-                .collect(),
-        )
-    }
-}
+use motionmap_tests::synth_spec as spec;
 
 fn vectors(spec: &TakeSpec) -> Vec<f32> {
     let text = synth::take(spec);

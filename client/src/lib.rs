@@ -12,6 +12,11 @@
 //! # Ok(())
 //! # }
 //! ```
+//!
+//! An `https://` URL connects over TLS (rustls), verifying the server against the system's
+//! root certificates, or with [`Client::connect_with_ca`] against a given CA certificate
+//! (e.g. a team server's self-signed one). Add [`Client::with_token`] for a daemon started
+//! with `--token-file`.
 
 pub mod render;
 
@@ -25,7 +30,7 @@ use std::time::Duration;
 use tokio::io::{AsyncWrite, AsyncWriteExt};
 use tokio_stream::Stream;
 use tonic::metadata::{AsciiMetadataValue, MetadataValue};
-use tonic::transport::{Channel, Endpoint};
+use tonic::transport::{Certificate, Channel, ClientTlsConfig, Endpoint};
 use tonic::{Code, Request};
 
 pub use motionmap_proto as proto;
@@ -214,7 +219,7 @@ pub fn normalize_url(url: &str) -> Result<String, ClientError> {
         Some((scheme, _)) if scheme == "http" || scheme == "https" => trimmed.to_string(),
         Some((scheme, _)) => {
             return Err(invalid(&format!(
-                "unsupported scheme {scheme:?} (use http://HOST:PORT)"
+                "unsupported scheme {scheme:?} (use http://HOST:PORT or https://HOST:PORT)"
             )));
         }
         None => format!("http://{trimmed}"),
@@ -277,10 +282,29 @@ impl std::fmt::Debug for Client {
 }
 
 impl Client {
-    /// Connects to the daemon at `url` (`http://host:port`, or bare `host:port`).
+    /// Connects to the daemon at `url` (`http://host:port`, or bare `host:port`;
+    /// `https://host:port` for TLS, verified against the system's root certificates).
     pub async fn connect(url: &str) -> Result<Client, ClientError> {
+        Client::connect_tls(url, None).await
+    }
+
+    /// Connects to the daemon at the `https://` URL `url`, trusting the CA certificate(s)
+    /// in `ca_pem` (PEM) instead of the system's roots: for a server with a self-signed or
+    /// in-house certificate. The certificate must name the URL's host (DNS name or IP).
+    pub async fn connect_with_ca(url: &str, ca_pem: &[u8]) -> Result<Client, ClientError> {
+        Client::connect_tls(url, Some(ca_pem)).await
+    }
+
+    async fn connect_tls(url: &str, ca_pem: Option<&[u8]>) -> Result<Client, ClientError> {
         let url = normalize_url(url)?;
-        let endpoint = Endpoint::from_shared(url.clone())
+        let https = url.starts_with("https://");
+        if ca_pem.is_some() && !https {
+            return Err(ClientError::InvalidUrl {
+                url,
+                reason: "a CA certificate is given, so the URL must be https://".into(),
+            });
+        }
+        let mut endpoint = Endpoint::from_shared(url.clone())
             .map_err(|e| ClientError::InvalidUrl {
                 url: url.clone(),
                 reason: flatten_error(&e),
@@ -290,6 +314,16 @@ impl Client {
             .http2_keep_alive_interval(Duration::from_secs(30))
             .keep_alive_timeout(Duration::from_secs(20))
             .keep_alive_while_idle(true);
+        if https {
+            let tls = match ca_pem {
+                Some(pem) => ClientTlsConfig::new().ca_certificate(Certificate::from_pem(pem)),
+                None => ClientTlsConfig::new().with_native_roots(),
+            };
+            endpoint = endpoint.tls_config(tls).map_err(|e| ClientError::Connect {
+                url: url.clone(),
+                detail: flatten_error(&e),
+            })?;
+        }
         let channel = endpoint.connect().await.map_err(|e| ClientError::Connect {
             url: url.clone(),
             detail: flatten_error(&e),

@@ -54,6 +54,21 @@ pub struct Config {
     /// Log filter (tracing syntax, e.g. `info` or `motionmap_daemon=debug`) [default: info].
     #[arg(long, env = "MOTIONMAP_LOG")]
     pub log: Option<String>,
+    /// File holding the bearer token every gRPC call and web request must carry
+    /// (`authorization: Bearer <token>`); its contents, trimmed, are the token.
+    #[arg(long, env = "MOTIONMAP_TOKEN_FILE")]
+    pub token_file: Option<PathBuf>,
+    /// TLS certificate chain (PEM) for gRPC and the web UI; needs --tls-key.
+    #[arg(long, env = "MOTIONMAP_TLS_CERT")]
+    pub tls_cert: Option<PathBuf>,
+    /// TLS private key (PEM) for the certificate; needs --tls-cert.
+    #[arg(long, env = "MOTIONMAP_TLS_KEY")]
+    pub tls_key: Option<PathBuf>,
+    /// Allow listening on a non-loopback address without a token (anyone who can reach
+    /// the port can search, retrain and download takes).
+    #[arg(long, env = "MOTIONMAP_INSECURE")]
+    #[serde(default)]
+    pub insecure: bool,
 }
 
 /// A bad configuration, naming the file or setting.
@@ -91,6 +106,10 @@ impl Config {
             settle_ms: self.settle_ms.or(file.settle_ms),
             no_auto_train: self.no_auto_train || file.no_auto_train,
             log: self.log.or(file.log),
+            token_file: self.token_file.or(file.token_file),
+            tls_cert: self.tls_cert.or(file.tls_cert),
+            tls_key: self.tls_key.or(file.tls_key),
+            insecure: self.insecure || file.insecure,
         }
         .validated()
     }
@@ -118,7 +137,43 @@ impl Config {
                 "trainer `{t}`: expected online or batch"
             )));
         }
+        match (&self.tls_cert, &self.tls_key) {
+            (Some(_), None) => {
+                return Err(ConfigError::Invalid(
+                    "--tls-cert needs --tls-key (the certificate's private key, PEM)".into(),
+                ));
+            }
+            (None, Some(_)) => {
+                return Err(ConfigError::Invalid(
+                    "--tls-key needs --tls-cert (the certificate chain, PEM)".into(),
+                ));
+            }
+            _ => {}
+        }
+        if self.token_file.is_none() && !self.insecure {
+            let open = [
+                ("gRPC", "--listen", self.listen_addr()),
+                ("the web UI", "--http", self.http_addr()),
+            ]
+            .into_iter()
+            .find(|(_, _, addr)| !addr.ip().is_loopback());
+            if let Some((what, flag, addr)) = open {
+                return Err(ConfigError::Invalid(format!(
+                    "refusing to serve {what} on {addr} ({flag}) without a token: it is not a \
+                     loopback address, so anyone on the network could use the archive. Either \
+                     require a bearer token with --token-file FILE, or listen on a loopback \
+                     address (e.g. {flag} 127.0.0.1:{port}), or pass --insecure to serve \
+                     without a token anyway",
+                    port = addr.port()
+                )));
+            }
+        }
         Ok(self)
+    }
+
+    /// The TLS certificate and key files, when both are given.
+    pub fn tls_files(&self) -> Option<(&Path, &Path)> {
+        Some((self.tls_cert.as_deref()?, self.tls_key.as_deref()?))
     }
 
     /// The database path with its default.
@@ -185,5 +240,39 @@ mod tests {
             .unwrap_err();
         assert!(e.to_string().contains("--archive"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    fn check(args: &[&str]) -> Result<Config, ConfigError> {
+        Config::try_parse_from([&["motionmapd", "--archive", "/a"][..], args].concat())
+            .unwrap()
+            .with_file()
+    }
+
+    #[test]
+    fn tls_comes_in_pairs_and_open_addresses_need_a_token() {
+        let e = check(&["--tls-cert", "c.pem"]).unwrap_err().to_string();
+        assert!(e.contains("--tls-cert needs --tls-key"), "{e}");
+        let e = check(&["--tls-key", "k.pem"]).unwrap_err().to_string();
+        assert!(e.contains("--tls-key needs --tls-cert"), "{e}");
+        let c = check(&["--tls-cert", "c.pem", "--tls-key", "k.pem"]).unwrap();
+        assert_eq!(
+            c.tls_files(),
+            Some((Path::new("c.pem"), Path::new("k.pem")))
+        );
+        assert!(check(&[]).unwrap().tls_files().is_none());
+
+        let e = check(&["--listen", "0.0.0.0:7"]).unwrap_err().to_string();
+        assert!(
+            e.contains("refusing to serve gRPC on 0.0.0.0:7 (--listen)"),
+            "{e}"
+        );
+        for option in ["--token-file FILE", "--listen 127.0.0.1:7", "--insecure"] {
+            assert!(e.contains(option), "{option}: {e}");
+        }
+        let e = check(&["--http", "[::]:8"]).unwrap_err().to_string();
+        assert!(e.contains("the web UI on [::]:8 (--http)"), "{e}");
+        check(&["--http", "[::1]:8", "--listen", "127.0.0.2:9"]).unwrap();
+        check(&["--listen", "0.0.0.0:7", "--insecure"]).unwrap();
+        check(&["--listen", "0.0.0.0:7", "--token-file", "t"]).unwrap();
     }
 }

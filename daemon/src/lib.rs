@@ -8,6 +8,7 @@
 //! Nothing here knows about gRPC, redb or tokio.
 
 pub mod archive;
+pub mod auth;
 pub mod bmu;
 pub mod bvh;
 pub mod cluster;

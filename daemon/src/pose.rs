@@ -382,9 +382,15 @@ pub fn posture_vectors(motion: &Motion) -> Result<Vec<f32>, PoseError> {
             }
         });
     if let Some(i) = out.iter().position(|v| v.is_nan() || v.abs() > MAX_REACH) {
+        // NaN comes from infinities meeting: an overflow too.
+        let reach = if out[i].is_nan() {
+            f32::INFINITY
+        } else {
+            out[i].abs()
+        };
         return Err(PoseError::OutOfReach {
             frame: i / DIM,
-            reach: out[i].abs(),
+            reach,
         });
     }
     Ok(out)
@@ -414,6 +420,82 @@ pub fn points_of(vector: &[f32]) -> [Vec3; POINTS.len()] {
         *pt = Vec3::new(vector[3 * k], vector[3 * k + 1], vector[3 * k + 2]);
     }
     pts
+}
+
+/// Velocity-aware vectors of a take: each frame's posture vector (a row of [`DIM`] floats of
+/// `postures`) followed by `weight` times its velocity, `2 × DIM` floats per frame.
+///
+/// The velocity is the central difference (x[f+1] − x[f−1]) / (2·frame_time), one-sided at
+/// the first and last frame, in body lengths per second; `weight` is in seconds, so the
+/// second half is how far each point moves in `weight` seconds and both halves share one
+/// unit. A take of one frame, or a `frame_time` that is not a positive finite number, gets
+/// zero velocities. The posture half is copied unchanged.
+///
+/// # Panics
+/// If `postures.len()` is not a multiple of [`DIM`].
+pub fn velocity_vectors(postures: &[f32], frame_time: f32, weight: f32) -> Vec<f32> {
+    assert!(
+        postures.len().is_multiple_of(DIM),
+        "{} floats are not whole posture vectors",
+        postures.len()
+    );
+    let frames = postures.len() / DIM;
+    let row = |f: usize| &postures[f * DIM..(f + 1) * DIM];
+    let usable = frames > 1 && frame_time.is_finite() && frame_time > 0.0;
+    let mut out = vec![0.0f32; frames * 2 * DIM];
+    for (f, dst) in out.chunks_exact_mut(2 * DIM).enumerate() {
+        let (pos, vel) = dst.split_at_mut(DIM);
+        pos.copy_from_slice(row(f));
+        if !usable {
+            continue;
+        }
+        let (a, b) = (f.saturating_sub(1), (f + 1).min(frames - 1));
+        let scale = weight / ((b - a) as f32 * frame_time);
+        for ((v, &hi), &lo) in vel.iter_mut().zip(row(b)).zip(row(a)) {
+            *v = (hi - lo) * scale;
+        }
+    }
+    out
+}
+
+/// The pelvis' velocity of every frame in that frame's own posture frame (+Y up, the hips'
+/// left-right axis +X, as in [`posture_of`]), in body lengths per second: `frames × 3`
+/// floats. This is what posture vectors leave out: how fast and which way the body travels
+/// relative to where it faces (walking forward, backward or sideways; walking or running).
+/// Central differences, one-sided at the ends; zero for a take of one frame or a frame time
+/// that is not a positive finite number.
+pub fn travel_velocities(motion: &Motion) -> Result<Vec<f32>, PoseError> {
+    let rig = map_rig(motion)?;
+    let n = motion.frames;
+    let mut root = Vec::with_capacity(n);
+    let mut facing = Vec::with_capacity(n);
+    let mut pos = Vec::new();
+    for f in 0..n {
+        world_positions(&motion.skeleton, Some(motion.frame(f)), &mut pos);
+        let p = |pt: Point| rig.up_to_y * pos[rig.joints[pt.index()]];
+        let mut lr = p(Point::LeftHip) - p(Point::RightHip);
+        if lr.x.hypot(lr.z) < 1e-3 * rig.body_length {
+            lr = p(Point::LeftShoulder) - p(Point::RightShoulder);
+        }
+        root.push(p(Point::Pelvis));
+        facing.push(Quat::from_rotation_y(lr.z.atan2(lr.x)));
+    }
+    let dt = motion.frame_time;
+    let mut out = vec![0.0f32; n * 3];
+    if n > 1 && dt.is_finite() && dt > 0.0 {
+        for (f, v) in out.chunks_exact_mut(3).enumerate() {
+            let (a, b) = (f.saturating_sub(1), (f + 1).min(n - 1));
+            let world = (root[b] - root[a]) / ((b - a) as f32 * dt * rig.body_length);
+            v.copy_from_slice(&(facing[f] * world).to_array());
+        }
+    }
+    if let Some(i) = out.iter().position(|v| !v.is_finite()) {
+        return Err(PoseError::NotFinite {
+            frame: i / 3,
+            value: out[i],
+        });
+    }
+    Ok(out)
 }
 
 #[cfg(test)]
@@ -520,9 +602,60 @@ mod overflow_tests {
                             "{rig:?} with {value}: {e}"
                         );
                         assert!(e.to_string().starts_with("frame 1: "), "{e}");
+                        assert!(!e.to_string().contains("NaN"), "{e}");
                     }
                 }
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod velocity_tests {
+    use super::*;
+
+    #[test]
+    fn velocity_vectors_append_scaled_central_differences() {
+        // Three frames; coordinate 0 moves 0 → 1 → 3, the rest stay at 0.5.
+        let mut postures = vec![0.5f32; 3 * DIM];
+        for (f, x) in [0.0, 1.0, 3.0].into_iter().enumerate() {
+            postures[f * DIM] = x;
+        }
+        let v = velocity_vectors(&postures, 0.5, 2.0);
+        assert_eq!(v.len(), 3 * 2 * DIM);
+        for f in 0..3 {
+            assert_eq!(
+                &v[f * 2 * DIM..f * 2 * DIM + DIM],
+                &postures[f * DIM..(f + 1) * DIM]
+            );
+            assert!(
+                v[f * 2 * DIM + DIM + 1..(f + 1) * 2 * DIM]
+                    .iter()
+                    .all(|&x| x == 0.0)
+            );
+        }
+        // One-sided ends: (1 − 0)/0.5·2 = 4, (3 − 1)/0.5·2 = 8; central: (3 − 0)/1·2 = 6.
+        let vel0: Vec<f32> = (0..3).map(|f| v[f * 2 * DIM + DIM]).collect();
+        assert_eq!(vel0, [4.0, 6.0, 8.0]);
+    }
+
+    #[test]
+    fn velocity_vectors_of_a_single_frame_or_bad_frame_time_are_zero() {
+        let one = vec![0.25f32; DIM];
+        assert!(
+            velocity_vectors(&one, 1.0 / 30.0, 1.0)[DIM..]
+                .iter()
+                .all(|&x| x == 0.0)
+        );
+        let two: Vec<f32> = (0..2 * DIM).map(|i| i as f32).collect();
+        for dt in [0.0, -1.0, f32::NAN, f32::INFINITY] {
+            let v = velocity_vectors(&two, dt, 1.0);
+            assert!(
+                v[DIM..2 * DIM]
+                    .iter()
+                    .chain(&v[3 * DIM..])
+                    .all(|&x| x == 0.0)
+            );
         }
     }
 }

@@ -23,7 +23,7 @@ use motionmap_client::{
 #[derive(Debug, Parser)]
 #[command(name = "motionmap", version, propagate_version = true)]
 struct Cli {
-    /// motionmapd's gRPC address: http://HOST:PORT or HOST:PORT
+    /// motionmapd's gRPC address: http://HOST:PORT, https://HOST:PORT or HOST:PORT
     #[arg(
         long,
         global = true,
@@ -48,6 +48,17 @@ struct Cli {
         hide_env_values = true
     )]
     token: Option<String>,
+
+    /// CA certificate (PEM) to verify an https:// server with, instead of the system's
+    /// roots (e.g. a team server's self-signed certificate)
+    #[arg(
+        long,
+        global = true,
+        help_heading = "Global options",
+        value_name = "FILE",
+        env = "MOTIONMAP_CA_CERT"
+    )]
+    ca_cert: Option<PathBuf>,
 
     #[command(subcommand)]
     command: Command,
@@ -423,7 +434,14 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
     if let Some(token) = token {
         check_token(token)?;
     }
-    let mut client = Client::connect(&cli.server).await?;
+    let mut client = match &cli.ca_cert {
+        Some(path) => {
+            let pem = std::fs::read(path)
+                .with_context(|| format!("cannot read the CA certificate {}", path.display()))?;
+            Client::connect_with_ca(&cli.server, &pem).await?
+        }
+        None => Client::connect(&cli.server).await?,
+    };
     if let Some(token) = token {
         client = client.with_token(token)?;
     }

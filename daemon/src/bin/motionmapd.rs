@@ -3,6 +3,7 @@
 
 use anyhow::Context;
 use motionmap_daemon::archive::{Archive, TrainDefaults};
+use motionmap_daemon::auth::{self, GrpcAuth, Tls, Token};
 use motionmap_daemon::config::Config;
 use motionmap_daemon::service::Service;
 use motionmap_daemon::som::Trainer;
@@ -10,6 +11,7 @@ use motionmap_daemon::store::Store;
 use motionmap_daemon::{http, synth, watch};
 use std::path::Path;
 use std::process::ExitCode;
+use std::sync::Arc;
 use std::time::Duration;
 use tokio::net::TcpListener;
 
@@ -39,18 +41,25 @@ fn has_takes(dir: &Path) -> bool {
     false
 }
 
-async fn shutdown_signal() {
+/// Catches SIGINT and SIGTERM from now on; the future ends at the first of them. Installed
+/// before the daemon reports its addresses, so a signal sent as soon as it is listening stops
+/// it cleanly rather than by the default action.
+fn shutdown_signal() -> anyhow::Result<impl std::future::Future<Output = ()>> {
     use tokio::signal::unix::{SignalKind, signal};
-    let mut term = signal(SignalKind::terminate()).expect("install the SIGTERM handler");
-    tokio::select! {
-        _ = tokio::signal::ctrl_c() => {}
-        _ = term.recv() => {}
-    }
-    tracing::info!("shutting down");
+    let mut int = signal(SignalKind::interrupt()).context("installing the SIGINT handler")?;
+    let mut term = signal(SignalKind::terminate()).context("installing the SIGTERM handler")?;
+    Ok(async move {
+        tokio::select! {
+            _ = int.recv() => {}
+            _ = term.recv() => {}
+        }
+        tracing::info!("shutting down");
+    })
 }
 
 async fn run() -> anyhow::Result<()> {
     let cfg = Config::load()?;
+    let shutdown = shutdown_signal()?;
     tracing_subscriber::fmt()
         .with_writer(std::io::stderr)
         .with_env_filter(
@@ -58,6 +67,22 @@ async fn run() -> anyhow::Result<()> {
                 .context("--log")?,
         )
         .init();
+    // Access first: a bad token or certificate stops the daemon before it touches the db.
+    let token = match &cfg.token_file {
+        Some(path) => Some(Arc::new(Token::from_file(path)?)),
+        None => None,
+    };
+    let tls = match cfg.tls_files() {
+        Some((cert, key)) => Some(Tls::from_files(cert, key)?),
+        None => None,
+    };
+    if token.is_none() {
+        for addr in [cfg.listen_addr(), cfg.http_addr()] {
+            if !addr.ip().is_loopback() {
+                tracing::warn!(%addr, "--insecure: serving a non-loopback address without a token");
+            }
+        }
+    }
     let dir = cfg.archive.clone().expect("validated");
     if cfg.demo && !has_takes(&dir) {
         let files = synth::archive(&dir, 24, 600, 7)
@@ -86,7 +111,7 @@ async fn run() -> anyhow::Result<()> {
         .with_context(|| format!("binding the web UI to {}", cfg.http_addr()))?;
     let http_addr = http.local_addr()?;
     println!("motionmapd listening grpc={grpc_addr} http={http_addr}");
-    tracing::info!(grpc = %grpc_addr, http = %http_addr, archive = %archive.root().display(), db = %db_path.display(), "motionmapd started");
+    tracing::info!(grpc = %grpc_addr, http = %http_addr, tls = tls.is_some(), token = token.is_some(), archive = %archive.root().display(), db = %db_path.display(), "motionmapd started");
 
     let watch_cfg = watch::WatchConfig {
         settle: Duration::from_millis(cfg.settle_ms.unwrap_or(250)),
@@ -97,15 +122,28 @@ async fn run() -> anyhow::Result<()> {
     // One signal stops both servers.
     let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
     tokio::spawn(async move {
-        shutdown_signal().await;
+        shutdown.await;
         let _ = stop_tx.send(true);
     });
     let stopped = |mut rx: tokio::sync::watch::Receiver<bool>| async move {
         let _ = rx.wait_for(|&stop| stop).await;
     };
     let service = Service::new(archive.clone());
+    let mut grpc_builder = tonic::transport::Server::builder();
+    if let Some(tls) = &tls {
+        grpc_builder = grpc_builder
+            .tls_config(tls.grpc())
+            .context("setting up TLS for gRPC")?;
+    }
+    let mut grpc_builder = grpc_builder.layer(tonic::service::InterceptorLayer::new(
+        GrpcAuth::new(token.clone()),
+    ));
+    let mut router = http::router(service.clone());
+    if let Some(token) = &token {
+        router = auth::protect(router, token.clone(), tls.is_some());
+    }
     let grpc_server = async {
-        tonic::transport::Server::builder()
+        grpc_builder
             .add_service(service.clone().server())
             .serve_with_incoming_shutdown(
                 tonic::transport::server::TcpIncoming::from(grpc).with_nodelay(Some(true)),
@@ -115,10 +153,20 @@ async fn run() -> anyhow::Result<()> {
             .context("serving gRPC")
     };
     let http_server = async {
-        axum::serve(http, http::router(service.clone()))
-            .with_graceful_shutdown(stopped(stop_rx.clone()))
-            .await
-            .context("serving the web UI")
+        match &tls {
+            Some(tls) => {
+                let listener = tls.listener(http).context("the web UI's TLS listener")?;
+                axum::serve(listener, router)
+                    .with_graceful_shutdown(stopped(stop_rx.clone()))
+                    .await
+            }
+            None => {
+                axum::serve(http, router)
+                    .with_graceful_shutdown(stopped(stop_rx.clone()))
+                    .await
+            }
+        }
+        .context("serving the web UI")
     };
     // Either failing stops the daemon; both stop on the signal.
     tokio::try_join!(grpc_server, http_server)?;

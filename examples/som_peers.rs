@@ -167,19 +167,21 @@ fn train(dir: &Path) {
                 seed: 0,
             };
             let run = || {
-                let t = Instant::now();
+                let (t, c) = (Instant::now(), cpu_s());
                 let m = som::train(&data, dim, &cfg, &mut |_, _| true).expect("train");
-                (t.elapsed().as_secs_f64(), m)
+                (t.elapsed().as_secs_f64(), cpu_s() - c, m)
             };
             let mut times = Vec::new();
+            let mut cpu = Vec::new();
             let mut map: Option<Map> = None;
             let mut deterministic = true;
             for _ in 0..repeats {
-                let (dt, m) = match threads {
+                let (dt, dc, m) = match threads {
                     Some(1) => one_thread.install(run),
                     _ => run(),
                 };
                 times.push(dt);
+                cpu.push(dc);
                 if let Some(prev) = &map {
                     deterministic &= prev.nodes == m.nodes;
                 }
@@ -200,6 +202,7 @@ fn train(dir: &Path) {
                 "threads": threads_used,
                 "wall_s": median(&times),
                 "runs_s": times,
+                "cpu_s": median(&cpu),
                 "deterministic": deterministic,
                 "qe_own": som::quantization_error(&map, &data),
                 "te_own": som::topographic_error(&map, &data),
@@ -209,6 +212,26 @@ fn train(dir: &Path) {
             writeln!(log, "{line}").unwrap();
         }
     }
+}
+
+/// CPU time of this process so far (all its threads, the rayon pools' included), from the
+/// per-thread run times in `/proc/self/task/*/schedstat` (nanoseconds; Linux only).
+fn cpu_s() -> f64 {
+    let mut ns = 0u64;
+    for task in std::fs::read_dir("/proc/self/task")
+        .into_iter()
+        .flatten()
+        .flatten()
+    {
+        if let Ok(s) = std::fs::read_to_string(task.path().join("schedstat")) {
+            ns += s
+                .split_whitespace()
+                .next()
+                .and_then(|v| v.parse().ok())
+                .unwrap_or(0);
+        }
+    }
+    ns as f64 * 1e-9
 }
 
 fn median(xs: &[f64]) -> f64 {

@@ -613,6 +613,55 @@ mod overflow_tests {
 #[cfg(test)]
 mod velocity_tests {
     use super::*;
+    use crate::bvh;
+    use crate::synth::{self, Action, Clip, Rig, TakeSpec};
+
+    /// Mean travel velocity of a synthetic clip of `action` on `rig`.
+    fn mean_travel(rig: Rig, action: Action) -> Vec3 {
+        let spec = TakeSpec::new(
+            rig,
+            vec![Clip {
+                action,
+                frames: 240,
+            }],
+        );
+        let m = bvh::parse(synth::take(&spec).as_bytes()).unwrap();
+        let v = travel_velocities(&m).unwrap();
+        assert_eq!(v.len(), m.frames * 3);
+        v.chunks_exact(3)
+            .map(|c| Vec3::new(c[0], c[1], c[2]))
+            .sum::<Vec3>()
+            / m.frames as f32
+    }
+
+    #[test]
+    fn travel_velocities_point_forward_the_same_way_on_every_rig() {
+        let mut forward = None;
+        for rig in Rig::all() {
+            let walk = mean_travel(rig, Action::Walk);
+            let run = mean_travel(rig, Action::Run);
+            let speed = walk.length();
+            // 1.3 m/s over a body length of about 1.5 m.
+            assert!((0.4..1.5).contains(&speed), "{rig:?}: walk {walk:?}");
+            assert!(
+                walk.x.abs() < 0.2 * speed && walk.y.abs() < 0.2 * speed,
+                "{rig:?}: {walk:?}"
+            );
+            let sign = walk.z.signum();
+            assert_eq!(
+                *forward.get_or_insert(sign),
+                sign,
+                "{rig:?}: forward flipped"
+            );
+            assert_eq!(run.z.signum(), sign, "{rig:?}: run {run:?}");
+            // 3.3 m/s against 1.3 m/s.
+            let ratio = run.length() / speed;
+            assert!(
+                (1.8..3.2).contains(&ratio),
+                "{rig:?}: run/walk speed {ratio}"
+            );
+        }
+    }
 
     #[test]
     fn velocity_vectors_append_scaled_central_differences() {

@@ -284,18 +284,48 @@ async fn broken_takes_are_reported_per_file_and_never_stop_indexing() {
         vec!["rig cannot be mapped".into(), "left knee".into()],
     ));
     let n_bad = expected.len() as u64;
+    // Not takes: a FIFO (a read would block the indexer for good) and a folder named like
+    // one; the take inside that folder declares no frames at all.
+    let made = std::process::Command::new("mkfifo")
+        .arg(archive.join("pipe.bvh"))
+        .status()
+        .expect("mkfifo");
+    assert!(made.success());
+    let zero = take_text(Rig::Cmu, &[(Action::Walk, 1)], 13);
+    let header = &zero[..zero.find("Frames:").unwrap()];
+    write_settled(
+        &archive.join("folder.bvh/zero.bvh"),
+        format!("{header}Frames: 0\nFrame Time: 0.0083333\n").as_bytes(),
+    );
 
     let daemon = Daemon::start(&archive, &dir.join("index.redb"), &["--epochs", "100"]);
     let client = Client::connect(&daemon.url).await.expect("connect");
     let status = wait_for(&client, &daemon, 120, "the good takes and the map", |s| {
-        s.files_indexed == 4 && s.files_failed == n_bad && s.generation >= 1 && !s.training
+        s.files_indexed == 5 && s.files_failed == n_bad && s.generation >= 1 && !s.training
     })
     .await;
     assert_eq!(status.frames, 4 * 300);
     assert_eq!(status.files_pending, 0);
 
     let files = client.list_all_files("").await.unwrap();
-    assert_eq!(files.len() as u64, 4 + n_bad, "{files:?}");
+    assert_eq!(files.len() as u64, 5 + n_bad, "{files:?}");
+    assert!(
+        !files.iter().any(|f| f.path == "pipe.bvh"),
+        "the FIFO is no take"
+    );
+    // A take without frames is indexed as such, and has no frame to locate.
+    let zero = files
+        .iter()
+        .find(|f| f.path == "folder.bvh/zero.bvh")
+        .unwrap();
+    assert_eq!(
+        (zero.state, zero.frames),
+        (pb::FileState::Indexed as i32, 0),
+        "{zero:?}"
+    );
+    let e = client.locate("folder.bvh/zero.bvh", 0).await.unwrap_err();
+    eprintln!("locate frame 0 of a take without frames: {e}");
+    assert_eq!(e.code().map(code_name), Some("invalid argument"), "{e}");
     for (path, line, words) in &expected {
         let error = error_of(&files, path);
         assert!(error.starts_with(&format!("{path}:")), "{error}");
@@ -350,7 +380,7 @@ async fn broken_takes_are_reported_per_file_and_never_stop_indexing() {
         take_text(Rig::Cmu, &clips, 12).as_bytes(),
     );
     wait_for(&client, &daemon, 60, "the live takes", |s| {
-        s.files_indexed == 5 && s.files_failed == n_bad + 1 && s.files_pending == 0
+        s.files_indexed == 6 && s.files_failed == n_bad + 1 && s.files_pending == 0
     })
     .await;
     let files = client.list_all_files("live/").await.unwrap();

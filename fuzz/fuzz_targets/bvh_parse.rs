@@ -22,9 +22,19 @@ fn check_cut(data: &[u8], motion: &bvh::Motion, start: usize, end: usize) {
         .unwrap_or_else(|e| panic!("cut {start}..={end} of a parsed take failed: {e}"));
     let part =
         bvh::parse(&out).unwrap_or_else(|e| panic!("cut {start}..={end} does not re-parse: {e}"));
-    assert_eq!(part.frames, end - start + 1, "cut {start}..={end}: frame count");
-    assert_eq!(part.skeleton, motion.skeleton, "cut {start}..={end}: skeleton");
-    assert_eq!(part.frame_time, motion.frame_time, "cut {start}..={end}: frame time");
+    assert_eq!(
+        part.frames,
+        end - start + 1,
+        "cut {start}..={end}: frame count"
+    );
+    assert_eq!(
+        part.skeleton, motion.skeleton,
+        "cut {start}..={end}: skeleton"
+    );
+    assert_eq!(
+        part.frame_time, motion.frame_time,
+        "cut {start}..={end}: frame time"
+    );
     let c = motion.skeleton.channels;
     assert_eq!(
         part.data,
@@ -59,7 +69,11 @@ fuzz_target!(|data: &[u8]| {
     let mut first = 0;
     for (i, j) in skel.joints.iter().enumerate() {
         assert!(j.parent.is_none_or(|p| p < i), "parents come first");
-        assert_eq!(j.parent.is_none(), i == 0, "only the first joint is the root");
+        assert_eq!(
+            j.parent.is_none(),
+            i == 0,
+            "only the first joint is the root"
+        );
         assert_eq!(j.first_channel, first);
         first += j.channels.len();
         assert!(j.offset.is_finite() && j.end_site.is_none_or(|e| e.is_finite()));

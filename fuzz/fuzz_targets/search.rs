@@ -143,7 +143,9 @@ fn brute_force(
             list.iter()
                 .all(|&(f2, s2, e2)| !(f2 == file && e2 == end && s2 > start))
         })
-        .filter(|&&(_, start, end)| max_frames.is_none_or(|m| u64::from(end - start) < u64::from(m)))
+        .filter(|&&(_, start, end)| {
+            max_frames.is_none_or(|m| u64::from(end - start) < u64::from(m))
+        })
         .map(|&(file, start, end)| Segment { file, start, end })
         .collect();
     out.sort();
@@ -160,7 +162,10 @@ fn check_index(index: &Index, files: &BTreeMap<FileId, Vec<u32>>) {
     }
     for node in 0..index.n_nodes() as u32 {
         let runs = index.runs_of(node);
-        assert!(runs.windows(2).all(|w| (w[0].file, w[0].end) < (w[1].file, w[1].end)));
+        assert!(
+            runs.windows(2)
+                .all(|w| (w[0].file, w[0].end) < (w[1].file, w[1].end))
+        );
         assert!(runs.iter().all(|r| r.start <= r.end));
     }
     assert!(index.runs_of(index.n_nodes() as u32).is_empty());
@@ -172,7 +177,8 @@ fn run(u: &mut Unstructured) -> Result<()> {
     let wild = u.ratio(1, 6)?;
     let map = map(u, wild)?;
     let n = map.len();
-    let exact = map.nodes.iter().all(|v| v.is_finite());
+    // Expansions are checked against f64 distances only where f32 squares cannot overflow.
+    let exact = map.nodes.iter().all(|v| v.abs() <= 1e15);
 
     // The index: files added, replaced and removed; `files` is what should remain.
     let mut index = Index::new(n);
@@ -220,7 +226,11 @@ fn run(u: &mut Unstructured) -> Result<()> {
             generation: u.arbitrary()?,
             keys: keys.clone(),
             threshold: t,
-            max_frames: if u.ratio(1, 3)? { u.int_in_range(0..=40)? } else { 0 },
+            max_frames: if u.ratio(1, 3)? {
+                u.int_in_range(0..=40)?
+            } else {
+                0
+            },
             limit: u.arbitrary()?,
         };
         let valid_request = !keys.is_empty() && keys.len() <= MAX_KEYS && t.is_finite() && t >= 0.0;
@@ -228,10 +238,16 @@ fn run(u: &mut Unstructured) -> Result<()> {
             Ok(q) => {
                 assert!(valid_request, "accepted {request:?}");
                 assert_eq!(q.keys, keys);
-                assert_eq!(q.max_frames, (request.max_frames > 0).then_some(request.max_frames));
+                assert_eq!(
+                    q.max_frames,
+                    (request.max_frames > 0).then_some(request.max_frames)
+                );
             }
             Err(status) => {
-                assert!(!valid_request, "refused a valid request {request:?}: {status}");
+                assert!(
+                    !valid_request,
+                    "refused a valid request {request:?}: {status}"
+                );
                 assert_eq!(status.code(), tonic::Code::InvalidArgument);
                 assert!(!status.message().is_empty());
             }
@@ -253,11 +269,17 @@ fn run(u: &mut Unstructured) -> Result<()> {
         let expected_error = if keys.is_empty() {
             Some(SearchError::NoKeys)
         } else if keys.len() > MAX_KEYS {
-            Some(SearchError::TooManyKeys { count: keys.len(), max: MAX_KEYS })
+            Some(SearchError::TooManyKeys {
+                count: keys.len(),
+                max: MAX_KEYS,
+            })
         } else if t.is_nan() || t < 0.0 {
             None // BadThreshold carries the NaN, which never compares equal.
         } else if mismatched {
-            Some(SearchError::NodeCountMismatch { map: n, index: n + 1 })
+            Some(SearchError::NodeCountMismatch {
+                map: n,
+                index: n + 1,
+            })
         } else {
             bad_key.map(|node| SearchError::UnknownNode { node, nodes: n })
         };
@@ -276,7 +298,10 @@ fn run(u: &mut Unstructured) -> Result<()> {
                     check_expansion(&map, k, t, set, exact);
                     assert_eq!(set, &index::expand(&map, k, t));
                 }
-                assert_eq!(r.segments, brute_force(&files, &r.expanded, query.max_frames));
+                assert_eq!(
+                    r.segments,
+                    brute_force(&files, &r.expanded, query.max_frames)
+                );
                 let mut distinct: Vec<FileId> = r.segments.iter().map(|s| s.file).collect();
                 distinct.dedup();
                 assert_eq!(r.files, distinct.len());
@@ -290,7 +315,10 @@ fn run(u: &mut Unstructured) -> Result<()> {
         let k = key(u, n)?;
         let t = threshold(u)?;
         assert_eq!(archive::check_node(&map, k).is_ok(), (k as usize) < n);
-        assert_eq!(archive::check_threshold(t).is_ok(), t.is_finite() && t >= 0.0);
+        assert_eq!(
+            archive::check_threshold(t).is_ok(),
+            t.is_finite() && t >= 0.0
+        );
         if (k as usize) < n {
             let set = index::expand(&map, k, t);
             check_expansion(&map, k, t, &set, exact);

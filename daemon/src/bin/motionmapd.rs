@@ -62,6 +62,7 @@ async fn run() -> anyhow::Result<()> {
     let shutdown = shutdown_signal()?;
     tracing_subscriber::fmt()
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_new(cfg.log.as_deref().unwrap_or("info"))
                 .context("--log")?,

@@ -6,17 +6,28 @@
 //! takes' content labels (`{"content": N}` beside every BVH, names in `cfg/content_label.txt`).
 //!
 //! ```sh
-//! cargo bench --bench eval                       # the daemon's pipeline, full tables
-//! cargo bench --bench eval -- --trainer batch --grid 30x30 --travel 0.5
+//! cargo bench --bench eval                       # the daemon's defaults, full tables
+//! cargo bench --bench eval -- --trainer online --grid 21x21 --travel 0   # the paper's
 //! cargo bench --bench eval -- --sweep params --seeds 3   # part 2: one row per setting
 //! cargo bench --bench eval -- --sweep velocity           # part 3: velocity weights
+//! cargo bench --bench eval -- --sweep epochs             # how many epochs the batch trainer needs
 //! cargo bench --bench eval -- --help
 //! ```
 //!
 //! Metrics (per query, then averaged over queries, per content and overall):
-//! - self-recall: some returned segment of the query's own take has start ≤ the first key
-//!   frame and end ≥ the last key frame;
-//! - own file: the query's own take is among the returned files at all;
+//! - self-recall, three ways, from loose to strict:
+//!   - own take returned: some returned segment lies in the query's own take (how we read
+//!     the issue's prototype figure of 0.89, which lost only takes holding one posture
+//!     across both keys);
+//!   - key frames covered: every key frame of the query lies inside some returned segment of
+//!     the own take;
+//!   - span: one returned segment of the own take has start ≤ the first key frame and end ≥
+//!     the last.
+//!
+//!   The search keeps shortest segments (SPEC: step 2 takes the nearest later run, step 5
+//!   the shortest of segments sharing an end), so in a cyclic take a segment ends one
+//!   cycle after its start and the latest start before that end wins: the strict two are
+//!   low for walks and runs by construction, not by a wrong map;
 //! - content precision: the share of the returned distinct files whose content is the
 //!   query's (the own take counts; queries without any result are left out); "other files"
 //!   is the same share among the returned files other than the own take, and content recall
@@ -45,9 +56,10 @@ const KEY_SETS: [&[f64]; 3] = [&[0.5], &[0.3, 0.7], &[0.2, 0.5, 0.8]];
 const HELP: &str = "\
 cargo bench --bench eval -- [OPTIONS]
 
-  --trainer online|batch   SOM trainer (default online, the daemon's)
+  --trainer online|batch   SOM trainer (default batch, the daemon's)
   --init pca|zero          initial map (default pca)
-  --grid NXxNY|auto        grid (default 21x21; auto: about one node per sample)
+  --grid NXxNY|auto        grid (default auto, the daemon's: about two nodes per sample;
+                           the paper's is 21x21)
   --target N               samples wanted, ε by bisection (default 436)
   --epochs N               training epochs (default 1000)
   --seeds N                average over training seeds 0..N (online only; default 1)
@@ -55,13 +67,14 @@ cargo bench --bench eval -- [OPTIONS]
                            append w × joint velocities (pose::velocity_vectors); auto balances
                            the velocities' variance with the postures' (default off)
   --travel SECONDS         append w × the pelvis' travel velocity in the posture frame
-                           (pose::travel_velocities; default 0, off)
+                           (pose::travel_of; default 0.5, the daemon's; 0 is the paper's)
   --joints NAME=W,...      weight canonical points whose label contains NAME (e.g.
                            wrist=2,toe=0); applied before everything else
   --step F                 T step as a share of the median neighbour distance (default 0.5)
   --steps LIST             T values in steps (default 0,1,2,3); the sweeps show the second
   --detail-step K          the step the per-content and confusion tables use (default 0)
-  --sweep params|velocity  run a built-in list of settings, one summary row each
+  --sweep params|velocity|epochs
+                           run a built-in list of settings, one summary row each
 ";
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -142,13 +155,13 @@ fn parse_args() -> Result<Options, String> {
     let mut o = Options {
         base: Setting {
             label: String::new(),
-            trainer: Trainer::Online,
+            trainer: Trainer::Batch,
             init: Init::Pca,
-            grid: Some((21, 21)),
+            grid: None,
             target: 436,
             epochs: 1000,
             velocity: Velocity::Off,
-            travel: 0.0,
+            travel: pose::TRAVEL_WEIGHT,
             joints: Vec::new(),
         },
         seeds: 1,
@@ -244,8 +257,8 @@ fn parse_args() -> Result<Options, String> {
             "--detail-step" => o.detail_step = num(&value()?)? as usize,
             "--sweep" => {
                 let v = value()?;
-                if v != "params" && v != "velocity" {
-                    return Err(format!("--sweep: `{v}` (params or velocity)"));
+                if !["params", "velocity", "epochs"].contains(&v.as_str()) {
+                    return Err(format!("--sweep: `{v}` (params, velocity or epochs)"));
                 }
                 o.sweep = Some(v);
             }
@@ -271,12 +284,12 @@ struct Take {
     content: usize,
     frame_time: f32,
     postures: Vec<f32>,
-    /// `pose::travel_velocities`, 3 floats per frame.
+    /// The pelvis' travel velocity (`pose::travel_of`), 3 floats per frame, unweighted.
     travel: Vec<f32>,
 }
 
 fn frames(t: &Take) -> usize {
-    t.postures.len() / pose::DIM
+    t.postures.len() / pose::POSTURE_DIM
 }
 
 fn load() -> (Vec<Take>, Vec<String>) {
@@ -288,10 +301,15 @@ fn load() -> (Vec<Take>, Vec<String>) {
         .par_iter()
         .map(|path| {
             let motion = bvh::parse_file(path).unwrap_or_else(|e| panic!("{e}"));
-            let postures = pose::posture_vectors(&motion)
+            let vectors = pose::posture_vectors(&motion)
                 .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-            let travel = pose::travel_velocities(&motion)
-                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            // The daemon's vectors: point coordinates, then the weighted travel velocity.
+            let (mut postures, mut travel) = (Vec::new(), Vec::new());
+            for row in vectors.chunks_exact(pose::DIM) {
+                let (p, t) = row.split_at(pose::POSTURE_DIM);
+                postures.extend_from_slice(p);
+                travel.extend(t.iter().map(|x| x / pose::TRAVEL_WEIGHT));
+            }
             let json = std::fs::read_to_string(path.with_extension("json"))
                 .unwrap_or_else(|e| panic!("{}: label: {e}", path.display()));
             let label: serde_json::Value = serde_json::from_str(&json).expect("label JSON");
@@ -323,7 +341,7 @@ fn content_names(data_dir: &Path) -> Vec<String> {
 /// The vectors the map is built from: weighted postures, plus velocities if asked.
 /// Returns the vectors per take, their dimension and the velocity weight used.
 fn features(takes: &[Take], s: &Setting) -> (Vec<Vec<f32>>, usize, f32) {
-    let mut weights = [1.0f32; pose::DIM];
+    let mut weights = [1.0f32; pose::POSTURE_DIM];
     for (name, w) in &s.joints {
         let mut hit = false;
         for (k, p) in pose::POINTS[1..].iter().enumerate() {
@@ -338,7 +356,7 @@ fn features(takes: &[Take], s: &Setting) -> (Vec<Vec<f32>>, usize, f32) {
         .iter()
         .map(|t| {
             t.postures
-                .chunks_exact(pose::DIM)
+                .chunks_exact(pose::POSTURE_DIM)
                 .flat_map(|row| row.iter().zip(&weights).map(|(x, w)| x * w))
                 .collect()
         })
@@ -354,9 +372,9 @@ fn features(takes: &[Take], s: &Setting) -> (Vec<Vec<f32>>, usize, f32) {
             .zip(takes)
             .map(|(v, t)| pose::velocity_vectors(v, t.frame_time, w))
             .collect();
-        (v, 2 * pose::DIM)
+        (v, 2 * pose::POSTURE_DIM)
     } else {
-        (weighted, pose::DIM)
+        (weighted, pose::POSTURE_DIM)
     };
     if s.travel > 0.0 {
         for (v, t) in vectors.iter_mut().zip(takes) {
@@ -374,7 +392,7 @@ fn features(takes: &[Take], s: &Setting) -> (Vec<Vec<f32>>, usize, f32) {
 /// The velocity weight (seconds) at which the velocity half of every frame has the same total
 /// variance over all frames as the posture half.
 fn balancing_weight(takes: &[Take], postures: &[Vec<f32>]) -> f32 {
-    let d = pose::DIM;
+    let d = pose::POSTURE_DIM;
     let mut sum = vec![0.0f64; 2 * d];
     let mut sq = vec![0.0f64; 2 * d];
     let mut n = 0usize;
@@ -495,6 +513,7 @@ struct Outcome {
     /// Index into the T values.
     step: usize,
     recall: bool,
+    span: bool,
     own: bool,
     files: usize,
     same: usize,
@@ -548,6 +567,11 @@ fn evaluate(takes: &[Take], n_contents: usize, b: &Built, thresholds: &[f32]) ->
                         .filter(|s| s.file as usize == take && s.start <= first && s.end >= last)
                         .map(|s| s.end - s.start + 1)
                         .min();
+                    let covered = key_frames.iter().all(|&f| {
+                        r.segments
+                            .iter()
+                            .any(|s| s.file as usize == take && s.start <= f && s.end >= f)
+                    });
                     let span = (last - first + 1) as f64;
                     let expanded = r.expanded.iter().map(Vec::len).sum::<usize>() as f64
                         / r.expanded.len() as f64;
@@ -556,7 +580,8 @@ fn evaluate(takes: &[Take], n_contents: usize, b: &Built, thresholds: &[f32]) ->
                         take,
                         keys,
                         step,
-                        recall: own_segment.is_some(),
+                        recall: covered,
+                        span: own_segment.is_some(),
                         own: files.binary_search(&(take as u32)).is_ok(),
                         files: files.len(),
                         same,
@@ -578,6 +603,7 @@ fn evaluate(takes: &[Take], n_contents: usize, b: &Built, thresholds: &[f32]) ->
 struct Agg {
     n: usize,
     recall: usize,
+    span: usize,
     own: usize,
     prec_sum: f64,
     prec_n: usize,
@@ -599,6 +625,7 @@ impl Agg {
         self.n += 1;
         self.expanded += o.expanded;
         self.recall += usize::from(o.recall);
+        self.span += usize::from(o.span);
         self.own += usize::from(o.own);
         self.choice += o.files;
         if o.files > 0 {
@@ -631,6 +658,9 @@ impl Agg {
     }
     fn recall(&self) -> f64 {
         self.recall as f64 / self.n.max(1) as f64
+    }
+    fn span(&self) -> f64 {
+        self.span as f64 / self.n.max(1) as f64
     }
     fn own(&self) -> f64 {
         self.own as f64 / self.n.max(1) as f64
@@ -757,9 +787,9 @@ fn report(m: &Measured, takes: &[Take], names: &[String], o: &Options) {
 
     println!("\n## Overall ({} takes, every take queried)\n", takes.len());
     println!(
-        "| keys | T | nodes per key | self-recall | own file returned | content precision | precision, other files | content recall | Choice | segment length error | no result |"
+        "| keys | T | nodes per key | key frames covered | one segment spans the keys | self-recall: own take returned | content precision | precision, other files | content recall | Choice | segment length error | no result |"
     );
-    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     for keys in 0..KEY_SETS.len() {
         for (step, &k) in o.steps.iter().enumerate() {
             let a = Agg::of(
@@ -768,11 +798,12 @@ fn report(m: &Measured, takes: &[Take], names: &[String], o: &Options) {
                     .filter(|x| x.keys == keys && x.step == step),
             );
             println!(
-                "| {} | {} | {:.1} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.1} | {} | {} |",
+                "| {} | {} | {:.1} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.1} | {} | {} |",
                 keys_label(keys),
                 t_label(o, k),
                 a.expanded / a.n.max(1) as f64,
                 a.recall(),
+                a.span(),
                 a.own(),
                 a.precision(),
                 a.other_precision(),
@@ -787,7 +818,7 @@ fn report(m: &Measured, takes: &[Take], names: &[String], o: &Options) {
     let ds = o.detail_step;
     let t = t_label(o, o.steps[ds]);
     println!(
-        "\n## Per content, T = {t} (cells: self-recall / content precision / content recall / Choice)\n"
+        "\n## Per content, T = {t} (cells: key frames covered / content precision / content recall / Choice; the own take is returned for every query)\n"
     );
     println!("| content | takes | 1 key | 2 keys | 3 keys | 2 keys: segment length error |");
     println!("| --- | --- | --- | --- | --- | --- |");
@@ -888,7 +919,7 @@ fn content_id(names: &[String], name: &str) -> Option<usize> {
 fn summary_header(extra: &[String], o: &Options) {
     let t1 = o.steps.get(1).map_or("0".into(), |&k| t_label(o, k));
     print!(
-        "| setting | samples | grid | QE | TE | train s | 1 key: prec / Choice | 2 keys: self-recall / prec / prec others / content recall / Choice / len err | 3 keys: self-recall / prec / Choice | 2 keys, T = {t1}: self-recall / prec / Choice |"
+        "| setting | samples | grid | QE | TE | train s | 1 key: prec / Choice | 2 keys: covered / spans / prec / prec others / content recall / Choice / len err | 3 keys: covered / prec / Choice | 2 keys, T = {t1}: covered / prec / Choice |"
     );
     for e in extra {
         print!(" {e} |");
@@ -910,7 +941,7 @@ fn summary_row(m: &Measured, takes: &[Take], extra: &[usize]) {
         None,
     );
     print!(
-        "| {} | {} | {}×{} | {:.4} | {:.3} | {:.2} | {:.2} / {:.1} | {:.3} / {:.3} / {:.3} / {:.3} / {:.1} / {} | {:.3} / {:.3} / {:.1} | {:.3} / {:.3} / {:.1} |",
+        "| {} | {} | {}×{} | {:.4} | {:.3} | {:.2} | {:.2} / {:.1} | {:.3} / {:.3} / {:.3} / {:.3} / {:.3} / {:.1} / {} | {:.3} / {:.3} / {:.1} | {:.3} / {:.3} / {:.1} |",
         m.setting.label,
         m.samples,
         m.grid.0,
@@ -921,6 +952,7 @@ fn summary_row(m: &Measured, takes: &[Take], extra: &[usize]) {
         a1.precision(),
         a1.choice(),
         a2.recall(),
+        a2.span(),
         a2.precision(),
         a2.other_precision(),
         a2.content_recall(),
@@ -941,8 +973,11 @@ fn summary_row(m: &Measured, takes: &[Take], extra: &[usize]) {
 }
 
 fn sweep_settings(kind: &str, base: &Setting) -> Vec<Setting> {
+    // Every row starts from the paper's setting (online, 21 × 21, no velocities).
     let mk = |f: &dyn Fn(&mut Setting)| {
         let mut s = base.clone();
+        s.trainer = Trainer::Online;
+        s.grid = Some((21, 21));
         s.velocity = Velocity::Off;
         s.travel = 0.0;
         s.joints.clear();
@@ -950,6 +985,26 @@ fn sweep_settings(kind: &str, base: &Setting) -> Vec<Setting> {
         s.label = s.describe();
         s
     };
+    if kind == "epochs" {
+        // The batch trainer converges in far fewer epochs than the online one: how few?
+        let mut v: Vec<Setting> = [20, 50, 100, 200, 1000]
+            .into_iter()
+            .map(|e| {
+                mk(&|s| {
+                    s.trainer = Trainer::Batch;
+                    s.grid = Some((30, 30));
+                    s.travel = 0.5;
+                    s.epochs = e;
+                })
+            })
+            .collect();
+        v.push(mk(&|s| {
+            s.trainer = Trainer::Online;
+            s.grid = Some((30, 30));
+            s.travel = 0.5;
+        }));
+        return v;
+    }
     if kind == "velocity" {
         let mut v: Vec<Setting> = [
             Velocity::Off,

@@ -576,3 +576,46 @@ async fn kill9_during_indexing_and_retrain_loses_and_doubles_nothing() {
     drop(daemon);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// An index written by the previous schema (54-float vectors, `tests/fixtures/schema-v1`,
+/// made by motionmapd before the travel velocity) is kept aside and rebuilt from the archive.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_index_of_the_old_schema_is_kept_and_rebuilt_from_the_archive() {
+    let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/schema-v1");
+    let dir = temp_dir("schema-v1");
+    let archive = dir.join("archive");
+    std::fs::create_dir_all(&archive).unwrap();
+    for take in ["take_001.bvh", "take_002.bvh"] {
+        std::fs::copy(fixture.join(take), archive.join(take)).unwrap();
+    }
+    let db = dir.join("motionmap.redb");
+    std::fs::copy(fixture.join("motionmap.redb"), &db).unwrap();
+    let daemon = Daemon::start(&archive, &db, &[]);
+    let client = connect(&daemon).await;
+    let s = wait_for(&client, &daemon, 60, "the rebuilt index", |s| {
+        s.files_indexed == 2 && s.generation >= 1 && !s.training
+    })
+    .await;
+    assert_eq!(s.frames, 240, "{s:?}");
+    assert_eq!(s.generation, 1, "a new index starts at generation 1");
+    let log = daemon.log_text();
+    assert!(log.contains("written by an older motionmapd"), "{log}");
+    let backup = dir.join("motionmap.redb.schema-1.bak");
+    assert!(
+        backup.is_file(),
+        "the old index is kept at {}",
+        backup.display()
+    );
+    // The rebuilt index answers: a take's own middle frame finds that take.
+    let node = client.locate("take_001.bvh", 60).await.unwrap().node;
+    let found = client.search(search_req(&[node])).await.unwrap();
+    assert!(
+        found
+            .segments
+            .iter()
+            .any(|g| g.file == "take_001.bvh" && g.start <= 60 && g.end >= 60),
+        "{found:?}"
+    );
+    assert!(daemon.terminate().success());
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -93,9 +93,27 @@ fn at_30fps((v, per): (Vec<f32>, usize)) -> Vec<f32> {
         .collect()
 }
 
+/// Drops the frames (30 fps) within 3 of a join between the script's clips: the generator
+/// joins clips without transitions, so the pelvis jumps there (sitting to lying) and the
+/// travel velocity of those frames depends on how the frame rate samples the jump.
+fn away_from_joins(v: Vec<f32>) -> Vec<f32> {
+    let joins: Vec<usize> = SCRIPT
+        .iter()
+        .scan(0, |at, &(_, n)| {
+            *at += n;
+            Some(*at)
+        })
+        .collect();
+    v.chunks_exact(pose::DIM)
+        .enumerate()
+        .filter(|(f, _)| joins.iter().all(|j| f.abs_diff(*j) > 3))
+        .flat_map(|(_, row)| row.iter().copied())
+        .collect()
+}
+
 #[test]
 fn the_same_motion_on_different_rigs_and_sizes_lands_close() {
-    let reference = at_30fps(script_at(Rig::Cmu, 5));
+    let reference = away_from_joins(at_30fps(script_at(Rig::Cmu, 5)));
     // The typical distance between different postures of the script, for scale.
     let shifted: Vec<f32> = reference[60 * pose::DIM..]
         .iter()
@@ -104,7 +122,7 @@ fn the_same_motion_on_different_rigs_and_sizes_lands_close() {
         .collect();
     let apart = mean_distance(&reference, &shifted);
     for rig in [Rig::Bandai, Rig::Mixamo, Rig::ZUp] {
-        let other = at_30fps(script_at(rig, 5));
+        let other = away_from_joins(at_30fps(script_at(rig, 5)));
         let d = mean_distance(&reference, &other);
         assert!(d < 0.02 * apart, "{rig:?}: {d} vs {apart} between postures");
     }
@@ -112,7 +130,10 @@ fn the_same_motion_on_different_rigs_and_sizes_lands_close() {
         scale: 1.2,
         ..spec(Rig::Mixamo, &SCRIPT, 5)
     });
-    let d = mean_distance(&at_30fps(script_at(Rig::Mixamo, 5)), &big);
+    let d = mean_distance(
+        &away_from_joins(at_30fps(script_at(Rig::Mixamo, 5))),
+        &away_from_joins(big),
+    );
     assert!(d < 0.02 * apart, "a larger performer: {d} vs {apart}");
 }
 

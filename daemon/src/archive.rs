@@ -71,7 +71,7 @@ impl Default for TrainDefaults {
     fn default() -> Self {
         TrainDefaults {
             epochs: 1000,
-            trainer: Trainer::Online,
+            trainer: Trainer::Batch,
             target_samples: None,
             seed: 0,
         }
@@ -1002,6 +1002,7 @@ impl Archive {
                 "no samples to train on".into(),
             ));
         }
+        let selected_at = started.elapsed();
         // 2. Train.
         let mut cfg = TrainConfig::for_samples(set.len());
         if let Some((nx, ny)) = opts.grid {
@@ -1028,6 +1029,7 @@ impl Archive {
             true
         })
         .map_err(|e| ArchiveError::InvalidArgument(e.to_string()))?;
+        let trained_at = started.elapsed();
         let qe = som::quantization_error(&map, set.vectors());
         let te = som::topographic_error(&map, set.vectors());
         let clustering = cluster::cluster(&map);
@@ -1066,6 +1068,7 @@ impl Archive {
         for id in self.indexed_ids() {
             bmus.push((id, searcher.bmus(&self.store.vectors(id)?)));
         }
+        let nodes_at = started.elapsed();
         let gen_id = self
             .serving()
             .generation
@@ -1112,6 +1115,15 @@ impl Archive {
         w.staleness = staleness;
         self.serving_mut().generation = Some(generation);
         drop(w);
+        let done = started.elapsed().as_secs_f64();
+        tracing::info!(
+            generation = gen_id,
+            samples_s = selected_at.as_secs_f64(),
+            train_s = (trained_at - selected_at).as_secs_f64(),
+            nodes_s = (nodes_at - trained_at).as_secs_f64(),
+            commit_s = done - nodes_at.as_secs_f64(),
+            "retrain stages"
+        );
         self.emit(Event::Generation { id: gen_id });
         Ok(record)
     }

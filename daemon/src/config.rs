@@ -35,7 +35,7 @@ pub struct Config {
     /// Epochs for map training [default: 1000].
     #[arg(long, env = "MOTIONMAP_EPOCHS")]
     pub epochs: Option<usize>,
-    /// Trainer for map training: online (the paper's) or batch [default: online].
+    /// Trainer for map training: batch or online (the paper's) [default: batch].
     #[arg(long, env = "MOTIONMAP_TRAINER")]
     pub trainer: Option<String>,
     /// Samples wanted for the first map [default: about one per 75 frames].

@@ -28,7 +28,8 @@
 //! | `GET /api/export?file=&start=&end=` | the segment as a BVH download (`Content-Disposition: attachment; filename="walk_12-80.bvh"`) |
 //!
 //! `neighbour_distance` is the median distance between the model vectors of 4-neighbouring
-//! nodes and `t_step` a fifth of it (the UI's "widen T" step). The map reply carries no model
+//! nodes and `t_step` half of it (the UI's "widen T" step; chosen with `cargo bench --bench
+//! eval`: each step about triples the nodes per key while precision falls gently). The map reply carries no model
 //! vectors, so both are measured through `ExpandKey`: for a spread of neighbour pairs, the
 //! smallest threshold at which one node's expansion takes in the other, found by bisection
 //! (cached per generation). `/api/trajectory` asks `Locate` for every frame, because the
@@ -60,8 +61,8 @@ const SEARCH_MAX: u32 = 10_000;
 const TRAJECTORY_POINTS: u64 = 20_000;
 /// Neighbour pairs measured for `neighbour_distance`.
 const DISTANCE_PAIRS: usize = 48;
-/// `t_step` as a share of the median neighbour distance.
-const STEP_SHARE: f32 = 0.2;
+/// `t_step` as a share of the median neighbour distance (the harness's default step).
+const STEP_SHARE: f32 = 0.5;
 /// Cache lifetime of generation-pinned pictures.
 const IMMUTABLE: &str = "public, max-age=31536000, immutable";
 

@@ -57,8 +57,18 @@ pub const POINTS: [Point; 19] = [
     Point::RightToe,
 ];
 
-/// Floats per posture vector: every point but the pelvis, three coordinates each.
-pub const DIM: usize = (POINTS.len() - 1) * 3;
+/// Floats of a posture vector's point coordinates: every point but the pelvis, three each.
+pub const POSTURE_DIM: usize = (POINTS.len() - 1) * 3;
+
+/// Floats per posture vector: the point coordinates, then the pelvis' travel velocity
+/// (3 floats, [`travel_of`]) times [`TRAVEL_WEIGHT`].
+pub const DIM: usize = POSTURE_DIM + 3;
+
+/// Seconds the travel velocity is scaled by (so it counts as the distance, in body lengths,
+/// travelled in that time): the paper's vectors cannot tell walking from running on the
+/// spot, or forward from sideways; 0.5 s was best on the labelled takes
+/// (`cargo bench --bench eval -- --sweep velocity`).
+pub const TRAVEL_WEIGHT: f32 = 0.5;
 
 /// The stick figure's bones between canonical points (for rendering).
 pub const BONES: [(Point, Point); 18] = [
@@ -169,7 +179,19 @@ pub enum PoseError {
         "frame {frame}: a body point lies {reach} body lengths from the pelvis (at most {MAX_REACH}): the take's values are out of range"
     )]
     OutOfReach { frame: usize, reach: f32 },
+    #[error(
+        "frames {first}-{last}: the pelvis moves {speed} body lengths per second (at most {MAX_SPEED}): the take's root positions are out of range"
+    )]
+    TooFast {
+        first: usize,
+        last: usize,
+        speed: f32,
+    },
 }
+
+/// Fastest the pelvis may travel, in body lengths per second (a sprinter manages about 6):
+/// the travel part of a posture vector stays within [`MAX_REACH`].
+pub const MAX_SPEED: f32 = MAX_REACH / TRAVEL_WEIGHT;
 
 /// Farthest a body point may lie from the pelvis, in body lengths. Real postures stay within
 /// about one; huge (but finite) channel values could otherwise overflow forward kinematics
@@ -361,7 +383,9 @@ pub fn map_rig(motion: &Motion) -> Result<RigMap, PoseError> {
     })
 }
 
-/// Posture vectors of a whole take: `frames × DIM` floats, row-major.
+/// Posture vectors of a whole take: `frames × DIM` floats, row-major. Each row is the
+/// frame's [`POSTURE_DIM`] point coordinates ([`posture_of`]) followed by the pelvis' travel
+/// velocity times [`TRAVEL_WEIGHT`] ([`travel_of`]), from one forward-kinematics pass.
 pub fn posture_vectors(motion: &Motion) -> Result<Vec<f32>, PoseError> {
     let rig = map_rig(motion)?;
     if let Some(i) = motion.data.iter().position(|v| !v.is_finite()) {
@@ -370,34 +394,79 @@ pub fn posture_vectors(motion: &Motion) -> Result<Vec<f32>, PoseError> {
             value: motion.data[i],
         });
     }
-    let mut out = vec![0.0f32; motion.frames * DIM];
-    out.par_chunks_mut(DIM * 64)
+    let n = motion.frames;
+    let mut out = vec![0.0f32; n * DIM];
+    // The pelvis (up axis to +Y) and the heading of every frame, for the travel velocities.
+    let mut root = vec![Vec3::ZERO; n];
+    let mut heading = vec![Quat::IDENTITY; n];
+    const CHUNK: usize = 64;
+    out.par_chunks_mut(DIM * CHUNK)
+        .zip(root.par_chunks_mut(CHUNK))
+        .zip(heading.par_chunks_mut(CHUNK))
         .enumerate()
-        .for_each(|(chunk, rows)| {
+        .for_each(|(chunk, ((rows, roots), heads))| {
             let mut pos = Vec::new();
             for (k, row) in rows.chunks_exact_mut(DIM).enumerate() {
-                let f = chunk * 64 + k;
+                let f = chunk * CHUNK + k;
                 world_positions(&motion.skeleton, Some(motion.frame(f)), &mut pos);
-                posture_of(&rig, &pos, row);
+                heads[k] = posture_of(&rig, &pos, &mut row[..POSTURE_DIM]);
+                roots[k] = rig.up_to_y * pos[rig.joints[0]];
             }
         });
-    if let Some(i) = out.iter().position(|v| v.is_nan() || v.abs() > MAX_REACH) {
+    // Points first: a frame whose posture overflowed is named as such, not as the travel
+    // velocity of its neighbours.
+    if let Some((f, x)) = out
+        .chunks_exact(DIM)
+        .enumerate()
+        .flat_map(|(f, row)| row[..POSTURE_DIM].iter().map(move |&x| (f, x)))
+        .find(|&(_, x)| x.is_nan() || x.abs() > MAX_REACH)
+    {
         // NaN comes from infinities meeting: an overflow too.
-        let reach = if out[i].is_nan() {
-            f32::INFINITY
-        } else {
-            out[i].abs()
-        };
-        return Err(PoseError::OutOfReach {
-            frame: i / DIM,
-            reach,
-        });
+        let reach = if x.is_nan() { f32::INFINITY } else { x.abs() };
+        return Err(PoseError::OutOfReach { frame: f, reach });
+    }
+    for (f, row) in out.chunks_exact_mut(DIM).enumerate() {
+        let v = travel_of(&root, &heading, f, motion.frame_time, rig.body_length);
+        let speed = v.length();
+        if speed.is_nan() || speed > MAX_SPEED {
+            let h = ((TRAVEL_HALF_WINDOW / motion.frame_time).round() as usize).max(1);
+            return Err(PoseError::TooFast {
+                first: f.saturating_sub(h),
+                last: (f + h).min(n - 1),
+                speed: if speed.is_nan() { f32::INFINITY } else { speed },
+            });
+        }
+        row[POSTURE_DIM..].copy_from_slice(&(v * TRAVEL_WEIGHT).to_array());
     }
     Ok(out)
 }
 
-/// Writes the posture vector of one frame's world joint positions into `row`.
-pub fn posture_of(rig: &RigMap, pos: &[Vec3], row: &mut [f32]) {
+/// Half the time window of [`travel_of`]'s differences, in seconds: a whole number of
+/// frames at 30, 60 and 120 fps, so that takes of those rates see the same window.
+pub const TRAVEL_HALF_WINDOW: f32 = 1.0 / 15.0;
+
+/// The pelvis' velocity at frame `f` in that frame's own posture frame (+Y up, the hips'
+/// left-right axis +X, as in [`posture_of`]), in body lengths per second: the difference of
+/// `root` over ±[`TRAVEL_HALF_WINDOW`] (at least one frame each way, clamped at the ends),
+/// so that the estimate does not depend on the frame rate; zero for a take of one frame or
+/// a frame time that is not a positive finite number. This is what the point coordinates
+/// leave out: how fast and which way the body travels relative to where it faces (walking
+/// forward, backward or sideways; walking or running).
+pub fn travel_of(root: &[Vec3], heading: &[Quat], f: usize, dt: f32, body_length: f32) -> Vec3 {
+    let n = root.len();
+    if n < 2 || !dt.is_finite() || dt <= 0.0 {
+        return Vec3::ZERO;
+    }
+    let h = ((TRAVEL_HALF_WINDOW / dt).round() as usize).max(1);
+    let (a, b) = (f.saturating_sub(h), (f + h).min(n - 1));
+    let world = (root[b] - root[a]) / ((b - a) as f32 * dt * body_length);
+    heading[f] * world
+}
+
+/// Writes the point coordinates of one frame's world joint positions into `row`
+/// ([`POSTURE_DIM`] floats) and returns the rotation about +Y that turns the body to face
+/// the canonical way (its heading).
+pub fn posture_of(rig: &RigMap, pos: &[Vec3], row: &mut [f32]) -> Quat {
     let p = |pt: Point| rig.up_to_y * (pos[rig.joints[pt.index()]] - pos[rig.joints[0]]);
     let mut lr = p(Point::LeftHip) - p(Point::RightHip);
     if lr.x.hypot(lr.z) < 1e-3 * rig.body_length {
@@ -411,6 +480,7 @@ pub fn posture_of(rig: &RigMap, pos: &[Vec3], row: &mut [f32]) {
         let v = facing * p(pt) * scale;
         row[3 * k..3 * k + 3].copy_from_slice(&v.to_array());
     }
+    facing
 }
 
 /// The canonical points of a posture vector as positions (pelvis at the origin), for drawing.
@@ -422,8 +492,8 @@ pub fn points_of(vector: &[f32]) -> [Vec3; POINTS.len()] {
     pts
 }
 
-/// Velocity-aware vectors of a take: each frame's posture vector (a row of [`DIM`] floats of
-/// `postures`) followed by `weight` times its velocity, `2 × DIM` floats per frame.
+/// Velocity-aware vectors of a take: each frame's point coordinates (a row of [`POSTURE_DIM`] floats of
+/// `postures`) followed by `weight` times its velocity, `2 × POSTURE_DIM` floats per frame.
 ///
 /// The velocity is the central difference (x[f+1] − x[f−1]) / (2·frame_time), one-sided at
 /// the first and last frame, in body lengths per second; `weight` is in seconds, so the
@@ -432,19 +502,19 @@ pub fn points_of(vector: &[f32]) -> [Vec3; POINTS.len()] {
 /// zero velocities. The posture half is copied unchanged.
 ///
 /// # Panics
-/// If `postures.len()` is not a multiple of [`DIM`].
+/// If `postures.len()` is not a multiple of [`POSTURE_DIM`].
 pub fn velocity_vectors(postures: &[f32], frame_time: f32, weight: f32) -> Vec<f32> {
     assert!(
-        postures.len().is_multiple_of(DIM),
+        postures.len().is_multiple_of(POSTURE_DIM),
         "{} floats are not whole posture vectors",
         postures.len()
     );
-    let frames = postures.len() / DIM;
-    let row = |f: usize| &postures[f * DIM..(f + 1) * DIM];
+    let frames = postures.len() / POSTURE_DIM;
+    let row = |f: usize| &postures[f * POSTURE_DIM..(f + 1) * POSTURE_DIM];
     let usable = frames > 1 && frame_time.is_finite() && frame_time > 0.0;
-    let mut out = vec![0.0f32; frames * 2 * DIM];
-    for (f, dst) in out.chunks_exact_mut(2 * DIM).enumerate() {
-        let (pos, vel) = dst.split_at_mut(DIM);
+    let mut out = vec![0.0f32; frames * 2 * POSTURE_DIM];
+    for (f, dst) in out.chunks_exact_mut(2 * POSTURE_DIM).enumerate() {
+        let (pos, vel) = dst.split_at_mut(POSTURE_DIM);
         pos.copy_from_slice(row(f));
         if !usable {
             continue;
@@ -456,46 +526,6 @@ pub fn velocity_vectors(postures: &[f32], frame_time: f32, weight: f32) -> Vec<f
         }
     }
     out
-}
-
-/// The pelvis' velocity of every frame in that frame's own posture frame (+Y up, the hips'
-/// left-right axis +X, as in [`posture_of`]), in body lengths per second: `frames × 3`
-/// floats. This is what posture vectors leave out: how fast and which way the body travels
-/// relative to where it faces (walking forward, backward or sideways; walking or running).
-/// Central differences, one-sided at the ends; zero for a take of one frame or a frame time
-/// that is not a positive finite number.
-pub fn travel_velocities(motion: &Motion) -> Result<Vec<f32>, PoseError> {
-    let rig = map_rig(motion)?;
-    let n = motion.frames;
-    let mut root = Vec::with_capacity(n);
-    let mut facing = Vec::with_capacity(n);
-    let mut pos = Vec::new();
-    for f in 0..n {
-        world_positions(&motion.skeleton, Some(motion.frame(f)), &mut pos);
-        let p = |pt: Point| rig.up_to_y * pos[rig.joints[pt.index()]];
-        let mut lr = p(Point::LeftHip) - p(Point::RightHip);
-        if lr.x.hypot(lr.z) < 1e-3 * rig.body_length {
-            lr = p(Point::LeftShoulder) - p(Point::RightShoulder);
-        }
-        root.push(p(Point::Pelvis));
-        facing.push(Quat::from_rotation_y(lr.z.atan2(lr.x)));
-    }
-    let dt = motion.frame_time;
-    let mut out = vec![0.0f32; n * 3];
-    if n > 1 && dt.is_finite() && dt > 0.0 {
-        for (f, v) in out.chunks_exact_mut(3).enumerate() {
-            let (a, b) = (f.saturating_sub(1), (f + 1).min(n - 1));
-            let world = (root[b] - root[a]) / ((b - a) as f32 * dt * rig.body_length);
-            v.copy_from_slice(&(facing[f] * world).to_array());
-        }
-    }
-    if let Some(i) = out.iter().position(|v| !v.is_finite()) {
-        return Err(PoseError::NotFinite {
-            frame: i / 3,
-            value: out[i],
-        });
-    }
-    Ok(out)
 }
 
 #[cfg(test)]
@@ -598,10 +628,18 @@ mod overflow_tests {
                     ),
                     Err(e) => {
                         assert!(
-                            matches!(e, PoseError::OutOfReach { frame: 1, .. }),
+                            matches!(
+                                e,
+                                PoseError::OutOfReach { frame: 1, .. }
+                                    | PoseError::TooFast { first: 0, .. }
+                            ),
                             "{rig:?} with {value}: {e}"
                         );
-                        assert!(e.to_string().starts_with("frame 1: "), "{e}");
+                        assert!(
+                            e.to_string().starts_with("frame 1: ")
+                                || e.to_string().starts_with("frames 0-"),
+                            "{e}"
+                        );
                         assert!(!e.to_string().contains("NaN"), "{e}");
                     }
                 }
@@ -626,12 +664,12 @@ mod velocity_tests {
             }],
         );
         let m = bvh::parse(synth::take(&spec).as_bytes()).unwrap();
-        let v = travel_velocities(&m).unwrap();
-        assert_eq!(v.len(), m.frames * 3);
-        v.chunks_exact(3)
-            .map(|c| Vec3::new(c[0], c[1], c[2]))
+        let v = posture_vectors(&m).unwrap();
+        assert_eq!(v.len(), m.frames * DIM);
+        v.chunks_exact(DIM)
+            .map(|r| Vec3::new(r[POSTURE_DIM], r[POSTURE_DIM + 1], r[POSTURE_DIM + 2]))
             .sum::<Vec3>()
-            / m.frames as f32
+            / (m.frames as f32 * TRAVEL_WEIGHT)
     }
 
     #[test]
@@ -666,43 +704,45 @@ mod velocity_tests {
     #[test]
     fn velocity_vectors_append_scaled_central_differences() {
         // Three frames; coordinate 0 moves 0 → 1 → 3, the rest stay at 0.5.
-        let mut postures = vec![0.5f32; 3 * DIM];
+        let mut postures = vec![0.5f32; 3 * POSTURE_DIM];
         for (f, x) in [0.0, 1.0, 3.0].into_iter().enumerate() {
-            postures[f * DIM] = x;
+            postures[f * POSTURE_DIM] = x;
         }
         let v = velocity_vectors(&postures, 0.5, 2.0);
-        assert_eq!(v.len(), 3 * 2 * DIM);
+        assert_eq!(v.len(), 3 * 2 * POSTURE_DIM);
         for f in 0..3 {
             assert_eq!(
-                &v[f * 2 * DIM..f * 2 * DIM + DIM],
-                &postures[f * DIM..(f + 1) * DIM]
+                &v[f * 2 * POSTURE_DIM..f * 2 * POSTURE_DIM + POSTURE_DIM],
+                &postures[f * POSTURE_DIM..(f + 1) * POSTURE_DIM]
             );
             assert!(
-                v[f * 2 * DIM + DIM + 1..(f + 1) * 2 * DIM]
+                v[f * 2 * POSTURE_DIM + POSTURE_DIM + 1..(f + 1) * 2 * POSTURE_DIM]
                     .iter()
                     .all(|&x| x == 0.0)
             );
         }
         // One-sided ends: (1 − 0)/0.5·2 = 4, (3 − 1)/0.5·2 = 8; central: (3 − 0)/1·2 = 6.
-        let vel0: Vec<f32> = (0..3).map(|f| v[f * 2 * DIM + DIM]).collect();
+        let vel0: Vec<f32> = (0..3)
+            .map(|f| v[f * 2 * POSTURE_DIM + POSTURE_DIM])
+            .collect();
         assert_eq!(vel0, [4.0, 6.0, 8.0]);
     }
 
     #[test]
     fn velocity_vectors_of_a_single_frame_or_bad_frame_time_are_zero() {
-        let one = vec![0.25f32; DIM];
+        let one = vec![0.25f32; POSTURE_DIM];
         assert!(
-            velocity_vectors(&one, 1.0 / 30.0, 1.0)[DIM..]
+            velocity_vectors(&one, 1.0 / 30.0, 1.0)[POSTURE_DIM..]
                 .iter()
                 .all(|&x| x == 0.0)
         );
-        let two: Vec<f32> = (0..2 * DIM).map(|i| i as f32).collect();
+        let two: Vec<f32> = (0..2 * POSTURE_DIM).map(|i| i as f32).collect();
         for dt in [0.0, -1.0, f32::NAN, f32::INFINITY] {
             let v = velocity_vectors(&two, dt, 1.0);
             assert!(
-                v[DIM..2 * DIM]
+                v[POSTURE_DIM..2 * POSTURE_DIM]
                     .iter()
-                    .chain(&v[3 * DIM..])
+                    .chain(&v[3 * POSTURE_DIM..])
                     .all(|&x| x == 0.0)
             );
         }

@@ -1196,8 +1196,11 @@ mod tests {
         p
     }
 
+    /// A posture vector standing still (travel velocity zero).
     fn to_vector(p: &[Vec3; POINTS.len()]) -> Vec<f32> {
-        p[1..].iter().flat_map(|v| v.to_array()).collect()
+        let mut v: Vec<f32> = p[1..].iter().flat_map(|v| v.to_array()).collect();
+        v.resize(DIM, 0.0);
+        v
     }
 
     fn standing() -> Vec<f32> {

@@ -103,26 +103,37 @@ pub struct TrainConfig {
 }
 
 impl TrainConfig {
-    /// The defaults for `n_samples` samples: [`default_grid`], 1000 epochs, online, PCA
-    /// initialisation, seed 0.
+    /// The defaults for `n_samples` samples: [`default_grid`], 1000 epochs, batch, PCA
+    /// initialisation, seed 0 (chosen with `cargo bench --bench eval`: the batch trainer on
+    /// about two nodes per sample gave the best content precision on the labelled takes).
     pub fn for_samples(n_samples: usize) -> TrainConfig {
         let (nx, ny) = default_grid(n_samples);
         TrainConfig {
             nx,
             ny,
             epochs: 1000,
-            trainer: Trainer::Online,
+            trainer: Trainer::Batch,
             init: Init::Pca,
             seed: 0,
         }
     }
 }
 
-/// The default grid for `n` samples: about one node per sample, near-square, at least 2×2:
-/// nx = round(√n), ny = round(n / nx) (436 → 21 × 21, as in the paper).
+/// Nodes per sample of [`default_grid`]: the paper used one; two gave higher content
+/// precision and fewer candidate files on the labelled takes (`cargo bench --bench eval`).
+pub const NODES_PER_SAMPLE: f64 = 2.0;
+
+/// The default grid for `n` samples: [`grid_for`] with [`NODES_PER_SAMPLE`] (436 → 30 × 29).
 pub fn default_grid(n: usize) -> (usize, usize) {
-    let nx = ((n as f64).sqrt().round() as usize).max(2);
-    let ny = ((n as f64 / nx as f64).round() as usize).max(2);
+    grid_for(n, NODES_PER_SAMPLE)
+}
+
+/// A near-square grid of about `per_sample` nodes per sample, at least 2×2:
+/// nx = round(√(n·per_sample)), ny = round(n·per_sample / nx) (436, 1 → 21 × 21, the paper's).
+pub fn grid_for(n: usize, per_sample: f64) -> (usize, usize) {
+    let nodes = n as f64 * per_sample;
+    let nx = (nodes.sqrt().round() as usize).max(2);
+    let ny = ((nodes / nx as f64).round() as usize).max(2);
     (nx, ny)
 }
 
@@ -747,16 +758,18 @@ mod tests {
     }
 
     #[test]
-    fn default_grid_matches_the_paper() {
-        assert_eq!(default_grid(436), (21, 21));
-        assert_eq!(default_grid(0), (2, 2));
-        assert_eq!(default_grid(1), (2, 2));
-        assert_eq!(default_grid(100), (10, 10));
-        let (nx, ny) = default_grid(1000);
+    fn grids_match_the_paper_at_one_node_per_sample() {
+        assert_eq!(grid_for(436, 1.0), (21, 21));
+        assert_eq!(grid_for(0, 1.0), (2, 2));
+        assert_eq!(grid_for(1, 1.0), (2, 2));
+        assert_eq!(grid_for(100, 1.0), (10, 10));
+        let (nx, ny) = grid_for(1000, 1.0);
         assert!((nx * ny).abs_diff(1000) < 40 && nx.abs_diff(ny) <= 1);
+        assert_eq!(default_grid(436), (30, 29));
+        assert_eq!(default_grid(1500), (55, 55));
         let c = TrainConfig::for_samples(436);
-        assert_eq!((c.nx, c.ny, c.epochs, c.seed), (21, 21, 1000, 0));
-        assert_eq!((c.trainer, c.init), (Trainer::Online, Init::Pca));
+        assert_eq!((c.nx, c.ny, c.epochs, c.seed), (30, 29, 1000, 0));
+        assert_eq!((c.trainer, c.init), (Trainer::Batch, Init::Pca));
     }
 
     #[test]

@@ -15,8 +15,11 @@ use redb::{
 };
 use std::path::Path;
 
-/// The on-disk format version this build reads and writes.
-pub const SCHEMA_VERSION: u64 = 1;
+/// The on-disk format version this build reads and writes. Version 2: posture vectors grew
+/// from 54 to 57 floats (the travel velocity), so version 1's vectors, samples and maps
+/// cannot be read as they are; the index is rebuilt from the archive instead
+/// ([`Store::open_or_rebuild`]).
+pub const SCHEMA_VERSION: u64 = 2;
 
 const META: TableDefinition<&str, &[u8]> = TableDefinition::new("meta");
 const FILES: TableDefinition<u32, &[u8]> = TableDefinition::new("files");
@@ -151,6 +154,38 @@ impl Store {
     pub fn open(path: &Path) -> Result<Store> {
         let db = Database::create(path)?;
         Store::init(db, &path.display().to_string())
+    }
+
+    /// Opens the database file like [`Store::open`]; a file of an older schema is renamed to
+    /// `FILE.schema-N.bak` (kept, never deleted) and a new, empty database takes its place, to
+    /// be filled from the archive, which holds everything the index is derived from. Returns
+    /// the backup's path when that happened. A newer schema is refused untouched.
+    pub fn open_or_rebuild(path: &Path) -> Result<(Store, Option<std::path::PathBuf>)> {
+        match Store::open(path) {
+            Err(StoreError::Schema {
+                found, expected, ..
+            }) if found < expected => {
+                let mut backup = path.as_os_str().to_owned();
+                backup.push(format!(".schema-{found}.bak"));
+                let mut backup = std::path::PathBuf::from(backup);
+                let mut n = 1;
+                while backup.exists() {
+                    let mut b = path.as_os_str().to_owned();
+                    b.push(format!(".schema-{found}.{n}.bak"));
+                    backup = b.into();
+                    n += 1;
+                }
+                std::fs::rename(path, &backup).map_err(|e| {
+                    StoreError::Db(format!(
+                        "moving the old index {} to {}: {e}",
+                        path.display(),
+                        backup.display()
+                    ))
+                })?;
+                Ok((Store::open(path)?, Some(backup)))
+            }
+            other => other.map(|s| (s, None)),
+        }
     }
 
     /// A store in memory (tests).
@@ -903,6 +938,60 @@ mod tests {
             panic!("opened a future schema")
         };
         assert!(e.to_string().contains("schema version 99"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn an_older_schema_is_kept_aside_and_a_newer_one_refused() {
+        let dir = std::env::temp_dir().join(format!("mm-store-old-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        // A real version-1 database, written by motionmapd before the travel velocity.
+        let fixture = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../tests/fixtures/schema-v1/motionmap.redb");
+        let old = std::fs::read(&fixture).unwrap();
+        let path = dir.join("motionmap.redb");
+        std::fs::write(&path, &old).unwrap();
+        let Err(e) = Store::open(&path) else {
+            panic!("opened schema 1 as 2")
+        };
+        assert!(e.to_string().contains("schema version 1,"), "{e}");
+        let (store, backup) = Store::open_or_rebuild(&path).unwrap();
+        let backup = backup.expect("a backup");
+        assert_eq!(backup, dir.join("motionmap.redb.schema-1.bak"));
+        let v1_files = |p: &Path| {
+            // Still a readable version-1 index with its two takes.
+            let db = Database::open(p).unwrap();
+            let txn = db.begin_read().unwrap();
+            let meta = txn.open_table(META).unwrap();
+            let v = meta
+                .get("schema")
+                .unwrap()
+                .map(|v| read_u64(v.value(), "schema"));
+            assert_eq!(v.map(|v| v.unwrap()), Some(1));
+            txn.open_table(FILES).unwrap().len().unwrap()
+        };
+        assert_eq!(v1_files(&backup), 2, "the old index is kept");
+        let snap = store.load().unwrap();
+        assert!(snap.files.is_empty() && snap.generation.is_none());
+        drop(store);
+        // Once more: the second backup does not overwrite the first.
+        std::fs::write(&path, &old).unwrap();
+        let (_, again) = Store::open_or_rebuild(&path).unwrap();
+        assert_eq!(again.unwrap(), dir.join("motionmap.redb.schema-1.1.bak"));
+        assert_eq!(v1_files(&backup), 2);
+        // A future schema stays where it is.
+        {
+            let db = Database::create(&path).unwrap();
+            let txn = db.begin_write().unwrap();
+            txn.open_table(META)
+                .unwrap()
+                .insert("schema", 99u64.to_le_bytes().as_slice())
+                .unwrap();
+            txn.commit().unwrap();
+        }
+        assert!(Store::open_or_rebuild(&path).is_err());
+        assert!(path.exists() && !dir.join("motionmap.redb.schema-99.bak").exists());
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

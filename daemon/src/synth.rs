@@ -2082,10 +2082,14 @@ mod tests {
                     let e = ((p - a[0]) - (q - b[0])).length();
                     assert!(e < cm, "{rig:?} #{k}: point {i} is {e} cm off");
                 }
+                // The point coordinates: travel velocities differ where clips meet (central
+                // differences over 1/120 s and 1/30 s see different parts of the change);
+                // `pose`'s velocity tests compare them across rigs.
+                let (pa, pb) = (&ra[..pose::POSTURE_DIM], &rb[..pose::POSTURE_DIM]);
                 assert!(
-                    dist(ra, rb) < unit * 4.0,
+                    dist(pa, pb) < unit * 4.0,
                     "{rig:?} #{k}: posture vectors differ by {}",
-                    dist(ra, rb)
+                    dist(pa, pb)
                 );
             }
         }
@@ -2234,7 +2238,8 @@ mod tests {
                 .map(|f| dist(p, &rows[f]))
                 .fold(f32::MAX, f32::min)
         };
-        let step = dist(&rows[*u.start()], &rows[*u.start() + 1]);
+        let p = pose::POSTURE_DIM;
+        let step = dist(&rows[*u.start()][..p], &rows[*u.start() + 1][..p]);
         assert!(nearest(first) > 0.35, "first: {}", nearest(first));
         assert!(nearest(last) > 0.35, "last: {}", nearest(last));
         assert!(step < 0.05);

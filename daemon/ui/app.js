@@ -158,7 +158,7 @@ async function loadMap() {
   placeIcons();
   sizeCanvas($('map-overlay'), w, h);
   $('map-meta').textContent = `${nx}×${ny} nodes · ${m.clusters.length} clusters · generation ${m.generation}`;
-  $('step-info').textContent = `step ${m.t_step.toPrecision(3)} = a fifth of the median neighbour distance (${m.neighbour_distance.toPrecision(3)})`;
+  $('step-info').textContent = `step ${m.t_step.toPrecision(3)} = half the median neighbour distance (${m.neighbour_distance.toPrecision(3)})`;
   renderKeys();
   renderThreshold();
   renderResults();

@@ -92,12 +92,20 @@ async fn run() -> anyhow::Result<()> {
     }
     anyhow::ensure!(dir.is_dir(), "archive {} is not a folder", dir.display());
     let db_path = cfg.db_path();
-    let store = Store::open(&db_path).with_context(|| format!("opening {}", db_path.display()))?;
+    let (store, backup) = Store::open_or_rebuild(&db_path)
+        .with_context(|| format!("opening {}", db_path.display()))?;
+    if let Some(backup) = backup {
+        tracing::warn!(
+            db = %db_path.display(),
+            backup = %backup.display(),
+            "the index was written by an older motionmapd: kept it as the backup and rebuilding from the archive"
+        );
+    }
     let defaults = TrainDefaults {
         epochs: cfg.epochs.unwrap_or(1000),
         trainer: match cfg.trainer.as_deref() {
-            Some("batch") => Trainer::Batch,
-            _ => Trainer::Online,
+            Some("online") => Trainer::Online,
+            _ => Trainer::Batch,
         },
         target_samples: cfg.target_samples,
         seed: cfg.seed.unwrap_or(0),

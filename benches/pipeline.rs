@@ -117,8 +117,14 @@ fn stages(label: &str, files: &[PathBuf]) -> Vec<Vec<f32>> {
         rate(frames, select)
     );
     println!(
-        "| SOM {}x{} online, {} epochs | {train:.2?} | |",
-        cfg.nx, cfg.ny, cfg.epochs
+        "| SOM {}x{} {}, {} epochs | {train:.2?} | |",
+        cfg.nx,
+        cfg.ny,
+        match cfg.trainer {
+            som::Trainer::Online => "online",
+            som::Trainer::Batch => "batch",
+        },
+        cfg.epochs
     );
     println!(
         "| BMU ({} nodes) | {bmu:.2?} | {} frames |",
@@ -224,10 +230,10 @@ async fn daemon_run(label: &str, archive: &Path, files: u64) {
         }
         keysets.push(ks);
     }
-    let step = 0.12f32;
+    // T in body lengths: 0.12 widens a key by a few nodes on the 1 M map, 0.5 by hundreds.
     println!("| keys | T | p50 | p99 | mean segments |\n| --- | --- | --- | --- | --- |");
     for n in [1usize, 2, 4] {
-        for t in [0.0, step] {
+        for t in [0.0, 0.12, 0.25, 0.5] {
             let mut lat = Vec::new();
             let mut segs = 0usize;
             for round in 0..5 {

@@ -111,6 +111,29 @@ pub struct Daemon {
 }
 
 impl Daemon {
+    /// Polls `Status` every 50 ms until `done` holds and returns that status; panics after
+    /// `secs` seconds naming `what`, with the last status and the daemon's log.
+    pub async fn wait_status(
+        &self,
+        client: &motionmap_client::Client,
+        secs: u64,
+        what: &str,
+        done: impl Fn(&motionmap_proto::StatusReply) -> bool,
+    ) -> motionmap_proto::StatusReply {
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(secs);
+        loop {
+            if let Ok(s) = client.status().await {
+                if done(&s) {
+                    return s;
+                }
+                if std::time::Instant::now() > deadline {
+                    panic!("timed out waiting for {what}: {s:?}\n{}", self.log_text());
+                }
+            }
+            tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+        }
+    }
+
     /// Starts the daemon on `archive` with database `db` (plus extra flags) and waits until
     /// it reports its bound address.
     pub fn start(archive: &std::path::Path, db: &std::path::Path, extra: &[&str]) -> Daemon {

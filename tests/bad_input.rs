@@ -12,29 +12,9 @@ use motionmap_proto as pb;
 use motionmap_proto::motion_map_client::MotionMapClient;
 use motionmap_tests::{Daemon, temp_dir};
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant, SystemTime};
+use std::time::{Duration, SystemTime};
 
 /// Polls `status` until `done` holds (panics with the daemon log after `secs`).
-async fn wait_for(
-    client: &Client,
-    daemon: &Daemon,
-    secs: u64,
-    what: &str,
-    done: impl Fn(&pb::StatusReply) -> bool,
-) -> pb::StatusReply {
-    let deadline = Instant::now() + Duration::from_secs(secs);
-    loop {
-        if let Ok(s) = client.status().await {
-            if done(&s) {
-                return s;
-            }
-            if Instant::now() > deadline {
-                panic!("timed out waiting for {what}: {s:?}\n{}", daemon.log_text());
-            }
-        }
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
-}
 
 fn take_text(rig: Rig, clips: &[(Action, usize)], seed: u64) -> String {
     let spec = TakeSpec {
@@ -300,10 +280,11 @@ async fn broken_takes_are_reported_per_file_and_never_stop_indexing() {
 
     let daemon = Daemon::start(&archive, &dir.join("index.redb"), &["--epochs", "100"]);
     let client = Client::connect(&daemon.url).await.expect("connect");
-    let status = wait_for(&client, &daemon, 120, "the good takes and the map", |s| {
-        s.files_indexed == 5 && s.files_failed == n_bad && s.generation >= 1 && !s.training
-    })
-    .await;
+    let status = daemon
+        .wait_status(&client, 120, "the good takes and the map", |s| {
+            s.files_indexed == 5 && s.files_failed == n_bad && s.generation >= 1 && !s.training
+        })
+        .await;
     assert_eq!(status.frames, 4 * 300);
     assert_eq!(status.files_pending, 0);
 
@@ -379,10 +360,11 @@ async fn broken_takes_are_reported_per_file_and_never_stop_indexing() {
         &archive.join("live/good.bvh"),
         take_text(Rig::Cmu, &clips, 12).as_bytes(),
     );
-    wait_for(&client, &daemon, 60, "the live takes", |s| {
-        s.files_indexed == 6 && s.files_failed == n_bad + 1 && s.files_pending == 0
-    })
-    .await;
+    daemon
+        .wait_status(&client, 60, "the live takes", |s| {
+            s.files_indexed == 6 && s.files_failed == n_bad + 1 && s.files_pending == 0
+        })
+        .await;
     let files = client.list_all_files("live/").await.unwrap();
     let error = error_of(&files, "live/truncated.bvh");
     assert!(line_of(error, "live/truncated.bvh") > 1, "{error}");
@@ -456,10 +438,11 @@ async fn bad_requests_get_the_right_status_codes() {
 
     let daemon = Daemon::start(&archive, &dir.join("index.redb"), &["--epochs", "100"]);
     let client = Client::connect(&daemon.url).await.expect("connect");
-    let s = wait_for(&client, &daemon, 120, "the first map", |s| {
-        s.files_indexed == 2 && s.generation >= 1 && !s.training
-    })
-    .await;
+    let s = daemon
+        .wait_status(&client, 120, "the first map", |s| {
+            s.files_indexed == 2 && s.generation >= 1 && !s.training
+        })
+        .await;
     let grid = s.grid.unwrap();
     let nodes = grid.nx * grid.ny;
     let search = |keys: Vec<u32>, threshold: f32| pb::SearchRequest {

@@ -11,26 +11,6 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 /// Polls `status` until `done` holds (panics with the daemon log after `secs`).
-async fn wait_for(
-    client: &Client,
-    daemon: &Daemon,
-    secs: u64,
-    what: &str,
-    done: impl Fn(&pb::StatusReply) -> bool,
-) -> pb::StatusReply {
-    let deadline = Instant::now() + Duration::from_secs(secs);
-    loop {
-        if let Ok(s) = client.status().await {
-            if done(&s) {
-                return s;
-            }
-            if Instant::now() > deadline {
-                panic!("timed out waiting for {what}: {s:?}\n{}", daemon.log_text());
-            }
-        }
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
-}
 
 async fn connect(daemon: &Daemon) -> Client {
     Client::connect(&daemon.url).await.expect("connect")
@@ -98,10 +78,11 @@ async fn shared_takes_are_indexed_searched_and_cut() {
     let client = connect(&daemon).await;
     // Dropped in while the daemon runs.
     let n = copy_shared_takes(&archive) as u64;
-    let status = wait_for(&client, &daemon, 180, "indexing and the first map", |s| {
-        s.files_indexed == n && s.generation >= 1
-    })
-    .await;
+    let status = daemon
+        .wait_status(&client, 180, "indexing and the first map", |s| {
+            s.files_indexed == n && s.generation >= 1
+        })
+        .await;
     assert_eq!(status.frames, 31_914);
     assert!(status.samples > 50, "{status:?}");
     let grid = status.grid.unwrap();
@@ -319,10 +300,11 @@ async fn takes_added_changed_renamed_deleted_and_broken_while_running() {
     }
     let daemon = Daemon::start(&archive, &dir.join("index.redb"), &["--epochs", "200"]);
     let client = connect(&daemon).await;
-    wait_for(&client, &daemon, 120, "the first map", |s| {
-        s.files_indexed == 3 && s.generation == 1
-    })
-    .await;
+    daemon
+        .wait_status(&client, 120, "the first map", |s| {
+            s.files_indexed == 3 && s.generation == 1
+        })
+        .await;
 
     // Added: searchable on the current map without a retrain.
     let landed = archive.join("cmu/new.bvh");
@@ -333,10 +315,9 @@ async fn takes_added_changed_renamed_deleted_and_broken_while_running() {
         Rig::Cmu,
         9,
     );
-    wait_for(&client, &daemon, 30, "the new take", |s| {
-        s.files_indexed == 4
-    })
-    .await;
+    daemon
+        .wait_status(&client, 30, "the new take", |s| s.files_indexed == 4)
+        .await;
     eprintln!("new take searchable after {:?}", t0.elapsed());
     let end = client.locate("cmu/new.bvh", 299).await.unwrap();
     let start = client.locate("cmu/new.bvh", 0).await.unwrap();
@@ -382,10 +363,9 @@ async fn takes_added_changed_renamed_deleted_and_broken_while_running() {
         "HIERARCHY\nROOT Hips\n{\n  OFFSET 0 zero 0\n",
     )
     .unwrap();
-    wait_for(&client, &daemon, 30, "the broken take", |s| {
-        s.files_failed == 1
-    })
-    .await;
+    daemon
+        .wait_status(&client, 30, "the broken take", |s| s.files_failed == 1)
+        .await;
     let files = cli_json(&daemon, &["files"]);
     let broken = files
         .as_array()
@@ -429,10 +409,11 @@ async fn takes_added_changed_renamed_deleted_and_broken_while_running() {
         Rig::Mixamo,
         4,
     );
-    wait_for(&client, &daemon, 30, "the take after the links", |s| {
-        s.files_indexed == 5
-    })
-    .await;
+    daemon
+        .wait_status(&client, 30, "the take after the links", |s| {
+            s.files_indexed == 5
+        })
+        .await;
     let paths: Vec<String> = client
         .list_all_files("")
         .await
@@ -445,17 +426,15 @@ async fn takes_added_changed_renamed_deleted_and_broken_while_running() {
         "followed a symlink: {paths:?}"
     );
     std::fs::remove_file(archive.join("after.bvh")).unwrap();
-    wait_for(&client, &daemon, 30, "the removal", |s| {
-        s.files_indexed == 4
-    })
-    .await;
+    daemon
+        .wait_status(&client, 30, "the removal", |s| s.files_indexed == 4)
+        .await;
 
     // Deleted: gone from files and from every search.
     std::fs::remove_file(&landed).unwrap();
-    wait_for(&client, &daemon, 30, "the deletion", |s| {
-        s.files_indexed == 3
-    })
-    .await;
+    daemon
+        .wait_status(&client, 30, "the deletion", |s| s.files_indexed == 3)
+        .await;
     let found = client
         .search(search_req(&[start.node, end.node]))
         .await
@@ -494,10 +473,11 @@ async fn kill9_during_indexing_and_retrain_loses_and_doubles_nothing() {
     // Killed in the middle of the first scan.
     let daemon = Daemon::start(&archive, &db, &flags);
     let client = connect(&daemon).await;
-    wait_for(&client, &daemon, 120, "some takes indexed", |s| {
-        s.files_indexed >= 20
-    })
-    .await;
+    daemon
+        .wait_status(&client, 120, "some takes indexed", |s| {
+            s.files_indexed >= 20
+        })
+        .await;
     let partial = client.status().await.unwrap();
     daemon.kill9();
     assert!(
@@ -507,10 +487,11 @@ async fn kill9_during_indexing_and_retrain_loses_and_doubles_nothing() {
 
     let daemon = Daemon::start(&archive, &db, &flags);
     let client = connect(&daemon).await;
-    let s = wait_for(&client, &daemon, 180, "recovery", |s| {
-        s.files_indexed == n && s.generation >= 1 && !s.training
-    })
-    .await;
+    let s = daemon
+        .wait_status(&client, 180, "recovery", |s| {
+            s.files_indexed == n && s.generation >= 1 && !s.training
+        })
+        .await;
     assert_eq!(s.frames, 31_914);
     let files = client.list_all_files("").await.unwrap();
     assert_eq!(files.len() as u64, n, "no take lost or doubled");
@@ -523,10 +504,11 @@ async fn kill9_during_indexing_and_retrain_loses_and_doubles_nothing() {
     // The same archive indexed from scratch gives the same samples and searches.
     let clean = Daemon::start(&archive, &dir.join("clean.redb"), &flags);
     let clean_client = connect(&clean).await;
-    let c = wait_for(&clean_client, &clean, 180, "the clean rebuild", |s| {
-        s.files_indexed == n && s.generation >= 1 && !s.training
-    })
-    .await;
+    let c = clean
+        .wait_status(&clean_client, 180, "the clean rebuild", |s| {
+            s.files_indexed == n && s.generation >= 1 && !s.training
+        })
+        .await;
     assert_eq!((c.samples, c.frames, c.grid), (s.samples, s.frames, s.grid));
     for frame in [5, 40, 90] {
         let take = "dataset-1_kick_normal_001.bvh";
@@ -549,7 +531,9 @@ async fn kill9_during_indexing_and_retrain_loses_and_doubles_nothing() {
         .unwrap();
     let first = progress.message().await.unwrap();
     assert!(first.is_some());
-    wait_for(&client, &daemon, 30, "the retrain to run", |s| s.training).await;
+    daemon
+        .wait_status(&client, 30, "the retrain to run", |s| s.training)
+        .await;
     tokio::time::sleep(Duration::from_millis(300)).await;
     daemon.kill9();
     let daemon = Daemon::start(&archive, &db, &flags);
@@ -592,10 +576,11 @@ async fn an_index_of_the_old_schema_is_kept_and_rebuilt_from_the_archive() {
     std::fs::copy(fixture.join("motionmap.redb"), &db).unwrap();
     let daemon = Daemon::start(&archive, &db, &[]);
     let client = connect(&daemon).await;
-    let s = wait_for(&client, &daemon, 60, "the rebuilt index", |s| {
-        s.files_indexed == 2 && s.generation >= 1 && !s.training
-    })
-    .await;
+    let s = daemon
+        .wait_status(&client, 60, "the rebuilt index", |s| {
+            s.files_indexed == 2 && s.generation >= 1 && !s.training
+        })
+        .await;
     assert_eq!(s.frames, 240, "{s:?}");
     assert_eq!(s.generation, 1, "a new index starts at generation 1");
     let log = daemon.log_text();

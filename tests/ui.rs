@@ -39,20 +39,11 @@ fn missing_tools() -> Option<String> {
 }
 
 async fn wait_for_map(client: &Client, daemon: &Daemon, files: u64) -> pb::StatusReply {
-    let deadline = Instant::now() + Duration::from_secs(180);
-    loop {
-        if let Ok(s) = client.status().await {
-            if s.files_indexed == files && s.generation >= 1 && !s.training {
-                return s;
-            }
-            assert!(
-                Instant::now() < deadline,
-                "timed out waiting for the first map: {s:?}\n{}",
-                daemon.log_text()
-            );
-        }
-        tokio::time::sleep(Duration::from_millis(100)).await;
-    }
+    daemon
+        .wait_status(client, 180, "the first map", |s| {
+            s.files_indexed == files && s.generation >= 1 && !s.training
+        })
+        .await
 }
 
 /// `GET path` from the daemon's web server (plain HTTP/1.1); the body of a 200 reply.

@@ -14,8 +14,6 @@ use motionmap_tests::{Daemon, temp_dir};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, SystemTime};
 
-/// Polls `status` until `done` holds (panics with the daemon log after `secs`).
-
 fn take_text(rig: Rig, clips: &[(Action, usize)], seed: u64) -> String {
     let spec = TakeSpec {
         seed,

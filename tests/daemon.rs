@@ -10,8 +10,6 @@ use serde_json::Value;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-/// Polls `status` until `done` holds (panics with the daemon log after `secs`).
-
 async fn connect(daemon: &Daemon) -> Client {
     Client::connect(&daemon.url).await.expect("connect")
 }

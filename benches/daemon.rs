@@ -88,7 +88,7 @@ async fn main() {
     }
     landed.sort();
     println!(
-        "landed 300-frame take searchable after: median {:.0?} (min {:.0?}, max {:.0?}; includes the 250 ms settle time)",
+        "landed 300-frame take searchable after: median {:.0?} (min {:.0?}, max {:.0?}; the daemon's default 250 ms debounce, which notify-debouncer-full fires early for a lone rename)",
         landed[2], landed[0], landed[4]
     );
 

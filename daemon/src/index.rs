@@ -218,12 +218,15 @@ fn squared_distance_within(a: &[f32], b: &[f32], bound: f32) -> Option<f32> {
     let mut acc = [0.0f32; LANES];
     let mut ac = a.chunks_exact(LANES);
     let mut bc = b.chunks_exact(LANES);
-    for (x, y) in (&mut ac).zip(&mut bc) {
+    for (i, (x, y)) in (&mut ac).zip(&mut bc).enumerate() {
         for l in 0..LANES {
             let d = x[l] - y[l];
             acc[l] += d * d;
         }
-        if reduce(&acc) > bound {
+        // After the first chunk (small T rules most nodes out there), then every fourth:
+        // partial sums only grow, so checking less often changes no decision, and a
+        // reduction costs as much as a chunk.
+        if (i == 0 || i % 4 == 3) && reduce(&acc) > bound {
             return None;
         }
     }
@@ -326,7 +329,7 @@ pub fn search(index: &Index, map: &Map, query: &Query) -> Result<SearchResult, S
     }
     if expanded[0].len() > 1 {
         // Runs of one file on different nodes never share an end frame.
-        list.sort_unstable_by_key(|s| pack(s.file, s.end));
+        radix_sort_by_key(&mut list, |s| pack(s.file, s.end));
     }
 
     // Steps 2–4. Each step maps an end to the next larger end in the same file, which is
@@ -343,7 +346,7 @@ pub fn search(index: &Index, map: &Map, query: &Query) -> Result<SearchResult, S
             for &node in set {
                 ends.extend(index.runs_of(node).iter().map(|r| pack(r.file, r.end)));
             }
-            ends.sort_unstable();
+            radix_sort_by_key(&mut ends, |&e| e);
             advance(&mut list, &ends, |&e| e);
         }
     }
@@ -385,6 +388,49 @@ fn pack(file: FileId, end: u32) -> u64 {
     (u64::from(file) << 32) | u64::from(end)
 }
 
+/// Sorts `v` by `key` (stable): an LSD radix sort over 11-bit digits for long lists, skipping
+/// digits every key shares (packed `(file, end)` keys of a few thousand files and takes below
+/// 2²¹ frames need two or three passes); the comparison sort below 512 elements. Widened keys
+/// gather tens of thousands of runs, where this is about five times faster than sorting.
+fn radix_sort_by_key<T: Copy>(v: &mut Vec<T>, key: impl Fn(&T) -> u64) {
+    const BITS: u32 = 11;
+    const BUCKETS: usize = 1 << BITS;
+    if v.len() < 512 {
+        v.sort_by_key(&key);
+        return;
+    }
+    let (mut all_or, mut all_and) = (0u64, u64::MAX);
+    for x in v.iter() {
+        let k = key(x);
+        all_or |= k;
+        all_and &= k;
+    }
+    // Bits where keys differ; digits without any are already in order.
+    let varying = all_or ^ all_and;
+    let mut buf = v.clone();
+    let mut shift = 0;
+    while shift < 64 {
+        if (varying >> shift) & (BUCKETS as u64 - 1) != 0 {
+            let digit = |x: &T| ((key(x) >> shift) as usize) & (BUCKETS - 1);
+            let mut at = vec![0usize; BUCKETS];
+            for x in v.iter() {
+                at[digit(x)] += 1;
+            }
+            let mut sum = 0;
+            for c in at.iter_mut() {
+                (*c, sum) = (sum, sum + *c);
+            }
+            for x in v.iter() {
+                let d = digit(x);
+                buf[at[d]] = *x;
+                at[d] += 1;
+            }
+            std::mem::swap(v, &mut buf);
+        }
+        shift += BITS;
+    }
+}
+
 /// Steps 2–3 for one key: `entries` is E_i sorted by packed `(file, end)` (as given by `key`);
 /// every element of `list` (sorted likewise) takes the smallest end of its file that is larger
 /// than its own, or is dropped.
@@ -416,6 +462,30 @@ mod tests {
             ny: 1,
             dim: 1,
             nodes: values.to_vec(),
+        }
+    }
+
+    #[test]
+    fn radix_sort_matches_the_standard_sort() {
+        let mut state = 7u64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            state >> 11
+        };
+        for (n, bits) in [(10, 64), (600, 12), (5000, 40), (20_000, 53), (3000, 1)] {
+            let mask = if bits == 64 {
+                u64::MAX
+            } else {
+                (1u64 << bits) - 1
+            };
+            // Pairs with duplicate keys check that the sort is stable.
+            let mut v: Vec<(u64, u32)> = (0..n).map(|i| (next() & mask, i as u32)).collect();
+            let mut want = v.clone();
+            want.sort_by_key(|p| p.0);
+            radix_sort_by_key(&mut v, |p| p.0);
+            assert_eq!(v, want, "{n} keys of {bits} bits");
         }
     }
 

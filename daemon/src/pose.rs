@@ -429,10 +429,10 @@ pub fn posture_vectors(motion: &Motion) -> Result<Vec<f32>, PoseError> {
         let v = travel_of(&root, &heading, f, motion.frame_time, rig.body_length);
         let speed = v.length();
         if speed.is_nan() || speed > MAX_SPEED {
-            let h = ((TRAVEL_HALF_WINDOW / motion.frame_time).round() as usize).max(1);
+            let h = travel_half_frames(motion.frame_time);
             return Err(PoseError::TooFast {
                 first: f.saturating_sub(h),
-                last: (f + h).min(n - 1),
+                last: f.saturating_add(h).min(n - 1),
                 speed: if speed.is_nan() { f32::INFINITY } else { speed },
             });
         }
@@ -444,6 +444,12 @@ pub fn posture_vectors(motion: &Motion) -> Result<Vec<f32>, PoseError> {
 /// Half the time window of [`travel_of`]'s differences, in seconds: a whole number of
 /// frames at 30, 60 and 120 fps, so that takes of those rates see the same window.
 pub const TRAVEL_HALF_WINDOW: f32 = 1.0 / 15.0;
+
+/// Frames on each side of [`travel_of`]'s window at frame time `dt` (at least one; a frame
+/// time so small that the count does not fit saturates, and the window is the whole take).
+fn travel_half_frames(dt: f32) -> usize {
+    ((TRAVEL_HALF_WINDOW / dt).round() as usize).max(1)
+}
 
 /// The pelvis' velocity at frame `f` in that frame's own posture frame (+Y up, the hips'
 /// left-right axis +X, as in [`posture_of`]), in body lengths per second: the difference of
@@ -457,8 +463,8 @@ pub fn travel_of(root: &[Vec3], heading: &[Quat], f: usize, dt: f32, body_length
     if n < 2 || !dt.is_finite() || dt <= 0.0 {
         return Vec3::ZERO;
     }
-    let h = ((TRAVEL_HALF_WINDOW / dt).round() as usize).max(1);
-    let (a, b) = (f.saturating_sub(h), (f + h).min(n - 1));
+    let h = travel_half_frames(dt);
+    let (a, b) = (f.saturating_sub(h), f.saturating_add(h).min(n - 1));
     let world = (root[b] - root[a]) / ((b - a) as f32 * dt * body_length);
     heading[f] * world
 }
@@ -699,6 +705,28 @@ mod velocity_tests {
                 "{rig:?}: run/walk speed {ratio}"
             );
         }
+    }
+
+    #[test]
+    fn travel_windows_of_extreme_frame_times_stay_inside_the_take() {
+        let root: Vec<Vec3> = (0..5).map(|i| Vec3::new(i as f32, 0.0, 0.0)).collect();
+        let heading = vec![Quat::IDENTITY; 5];
+        for dt in [1e-30, 1e-3, 1.0 / 30.0, 1e30, f32::MIN_POSITIVE] {
+            for f in 0..5 {
+                let v = travel_of(&root, &heading, f, dt, 1.0);
+                assert!(v.is_finite(), "dt {dt}, frame {f}: {v:?}");
+                // One unit per frame: the window's difference is 1/dt whatever its width.
+                let want = 1.0 / dt;
+                assert!(
+                    !want.is_finite() || (v.x - want).abs() <= 1e-3 * want,
+                    "dt {dt}, frame {f}: {v:?}"
+                );
+            }
+        }
+        // At 30 fps the window is ±2 frames, at 120 fps ±8: the same time span.
+        assert_eq!(travel_half_frames(1.0 / 30.0), 2);
+        assert_eq!(travel_half_frames(1.0 / 120.0), 8);
+        assert_eq!(travel_half_frames(1e-30), usize::MAX);
     }
 
     #[test]

@@ -220,13 +220,41 @@ function drawBase(w, h) {
   ctx.strokeRect(0.5, 0.5, w - 1, h - 1);
 }
 
+/**
+ * Half-sizes (px) of the cluster icons so that no two overlap: largest clusters first, each as
+ * big as allowed up to `maxHalf`. Two icon nodes d px apart (the larger of the x and y
+ * distances) need h_i + h_j <= d; an icon placed early leaves every later one at least half of
+ * their distance, so each keeps at least half a cell (icon nodes are distinct nodes), and no
+ * icon reaches past the map's edge. `gap` px stay free between neighbours.
+ */
+function iconHalfSizes(centres, sizes, width, height, maxHalf, gap) {
+  const order = centres.map((_, i) => i).sort((a, b) => sizes[b] - sizes[a] || a - b);
+  const half = new Array(centres.length).fill(null);
+  for (const i of order) {
+    const [x, y] = centres[i];
+    let h = Math.min(maxHalf, x, y, width - x, height - y);
+    for (let j = 0; j < centres.length; j++) {
+      if (j === i) continue;
+      const d = Math.max(Math.abs(centres[j][0] - x), Math.abs(centres[j][1] - y));
+      h = Math.min(h, half[j] === null ? d / 2 : d - half[j] - gap);
+    }
+    half[i] = Math.max(1, Math.floor(h - gap / 2));
+  }
+  return half;
+}
+
 function placeIcons() {
   const box = $('icons');
   box.replaceChildren();
   const c = state.cell;
-  const size = Math.max(28, Math.min(72, Math.round(c * 1.4)));
-  for (const cl of state.map.clusters) {
-    const [cx, cy] = nodeCentre(cl.icon_node);
+  const { nx, ny } = state.map.grid;
+  const clusters = state.map.clusters;
+  const centres = clusters.map((cl) => nodeCentre(cl.icon_node));
+  const half = iconHalfSizes(centres, clusters.map((cl) => cl.nodes), nx * c, ny * c,
+    Math.min(36, Math.max(14, Math.round(c * 0.7))), 2);
+  clusters.forEach((cl, i) => {
+    const [cx, cy] = centres[i];
+    const size = 2 * half[i];
     const img = document.createElement('img');
     img.className = 'icon';
     img.loading = 'lazy';
@@ -238,12 +266,11 @@ function placeIcons() {
     img.title = `cluster ${cl.label}: icon node ${cl.icon_node}, ${cl.nodes} nodes`;
     img.dataset.node = cl.icon_node;
     img.dataset.label = cl.label;
-    // Centred on the icon node, but kept inside the map.
-    const { nx, ny } = state.map.grid;
-    img.style.left = `${Math.round(Math.min(Math.max(cx - size / 2, 0), nx * c - size))}px`;
-    img.style.top = `${Math.round(Math.min(Math.max(cy - size / 2, 0), ny * c - size))}px`;
+    // Centred on the icon node (iconHalfSizes keeps it inside the map).
+    img.style.left = `${Math.round(cx - half[i])}px`;
+    img.style.top = `${Math.round(cy - half[i])}px`;
     box.append(img);
-  }
+  });
 }
 
 function collapsedKeys() {

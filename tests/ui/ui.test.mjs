@@ -70,7 +70,22 @@ try {
   const icons = await page.$$eval('img.icon', (els) => els.map((e) => Number(e.dataset.node)));
   assert.deepEqual([...icons].sort((a, b) => a - b), [...expected.icon_nodes].sort((a, b) => a - b), 'one icon per cluster at its icon node');
   await page.waitForFunction(() => [...document.querySelectorAll('img.icon')].every((i) => i.complete && i.naturalWidth > 0));
-  ok(`map ${map.nx}×${map.ny} of generation ${map.generation} with ${icons.length} cluster icons`);
+  // No two icons overlap (each would hide the other's posture and steal its clicks), and none
+  // reaches past the map.
+  const rects = await page.$$eval('img.icon', (els) => els.map((e) => {
+    const r = e.getBoundingClientRect();
+    return { node: e.dataset.node, l: r.left, t: r.top, r: r.right, b: r.bottom };
+  }));
+  const mapBox = await page.locator('#map').boundingBox();
+  for (const [i, a] of rects.entries()) {
+    assert.ok(a.r - a.l >= 2, `icon ${a.node} is visible`);
+    assert.ok(a.l >= mapBox.x - 0.5 && a.t >= mapBox.y - 0.5 && a.r <= mapBox.x + mapBox.width + 0.5 && a.b <= mapBox.y + mapBox.height + 0.5, `icon ${a.node} inside the map`);
+    for (const b of rects.slice(i + 1)) {
+      const apart = a.r <= b.l + 0.5 || b.r <= a.l + 0.5 || a.b <= b.t + 0.5 || b.b <= a.t + 0.5;
+      assert.ok(apart, `icons ${a.node} and ${b.node} overlap: ${JSON.stringify([a, b])}`);
+    }
+  }
+  ok(`map ${map.nx}×${map.ny} of generation ${map.generation} with ${icons.length} cluster icons, none overlapping`);
   await shot('01-map.png');
 
   // --- Hover: the posture from three viewpoints ---------------------------------------

@@ -187,7 +187,16 @@ pub enum PoseError {
         last: usize,
         speed: f32,
     },
+    #[error(
+        "{frames} frames: a take may have at most {MAX_FRAMES} (its posture vectors would not fit in memory)"
+    )]
+    TooLong { frames: usize },
 }
+
+/// Most frames one take may have: 4 M frames are 9 hours at 120 fps and 0.9 GB of posture
+/// vectors. A crafted take of one channel and millions of one-digit frame lines would
+/// otherwise turn each 2 bytes of input into 228 bytes of vectors.
+pub const MAX_FRAMES: usize = 4_000_000;
 
 /// Fastest the pelvis may travel, in body lengths per second (a sprinter manages about 6):
 /// the travel part of a posture vector stays within [`MAX_REACH`].
@@ -387,6 +396,11 @@ pub fn map_rig(motion: &Motion) -> Result<RigMap, PoseError> {
 /// frame's [`POSTURE_DIM`] point coordinates ([`posture_of`]) followed by the pelvis' travel
 /// velocity times [`TRAVEL_WEIGHT`] ([`travel_of`]), from one forward-kinematics pass.
 pub fn posture_vectors(motion: &Motion) -> Result<Vec<f32>, PoseError> {
+    if motion.frames > MAX_FRAMES {
+        return Err(PoseError::TooLong {
+            frames: motion.frames,
+        });
+    }
     let rig = map_rig(motion)?;
     if let Some(i) = motion.data.iter().position(|v| !v.is_finite()) {
         return Err(PoseError::NotFinite {
@@ -705,6 +719,29 @@ mod velocity_tests {
                 "{rig:?}: run/walk speed {ratio}"
             );
         }
+    }
+
+    #[test]
+    fn a_take_too_long_for_memory_is_refused_before_any_work() {
+        let spec = TakeSpec::new(
+            Rig::Cmu,
+            vec![Clip {
+                action: Action::Walk,
+                frames: 3,
+            }],
+        );
+        let mut m = bvh::parse(synth::take(&spec).as_bytes()).unwrap();
+        assert!(posture_vectors(&m).is_ok());
+        // Only the count is looked at before refusing: no need to build the frames.
+        m.frames = MAX_FRAMES + 1;
+        let e = posture_vectors(&m).unwrap_err();
+        assert_eq!(
+            e,
+            PoseError::TooLong {
+                frames: MAX_FRAMES + 1
+            }
+        );
+        assert!(e.to_string().contains("at most 4000000"), "{e}");
     }
 
     #[test]

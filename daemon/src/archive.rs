@@ -230,6 +230,30 @@ fn io_err(path: &Path, e: std::io::Error) -> ArchiveError {
 }
 
 /// A fast 64-bit content hash (not cryptographic: it detects changed takes).
+/// Takes prepared ahead of the one being committed during a sync.
+const PREFETCH: usize = 2;
+
+/// A take read, hashed and parsed ahead of its indexing ([`Archive::prepare`]).
+struct Prepared {
+    size: u64,
+    mtime: i64,
+    hash: u64,
+    /// `None` for a take whose content the index already has (only its mtime changed).
+    parsed: Option<std::result::Result<(usize, f32, Vec<f32>), String>>,
+}
+
+/// Parses a take and computes its posture vectors: (frames, frame time, vectors), or the
+/// error naming the file.
+fn parse_take(rel: &str, bytes: &[u8]) -> std::result::Result<(usize, f32, Vec<f32>), String> {
+    bvh::parse(bytes)
+        .map_err(|e| e.in_file(rel).to_string())
+        .and_then(|m| {
+            pose::posture_vectors(&m)
+                .map(|v| (m.frames, m.frame_time, v))
+                .map_err(|e| format!("{rel}: {e}"))
+        })
+}
+
 pub fn content_hash(bytes: &[u8]) -> u64 {
     let mut h: u64 = 0x9E37_79B9_7F4A_7C15 ^ bytes.len() as u64;
     let mut chunks = bytes.chunks_exact(8);
@@ -401,20 +425,40 @@ impl Archive {
             .cloned()
             .partition(|r| !self.root.join(r).exists() && self.serving().files.contains_key(r));
         let mut out = Vec::with_capacity(rels.len());
-        for rel in present {
-            if self.stopping() {
-                return Ok(out);
+        // Reading, hashing, parsing and the posture vectors of the next takes run on a
+        // second thread while this one commits (a commit mostly waits for the disk).
+        std::thread::scope(|scope| -> Result<()> {
+            // Both ends live inside the scope: whichever side stops first drops its end and
+            // the other is released (the scope joins the thread only after this closure).
+            let (tx, rx) = std::sync::mpsc::sync_channel::<Option<Prepared>>(PREFETCH);
+            let ahead = &present;
+            scope.spawn(move || {
+                for rel in ahead {
+                    if self.stopping() || tx.send(self.prepare(rel)).is_err() {
+                        return;
+                    }
+                }
+            });
+            for rel in &present {
+                let prepared = rx.recv().ok().flatten();
+                if self.stopping() {
+                    return Ok(());
+                }
+                if !vanished.is_empty()
+                    && !self.serving().files.contains_key(rel)
+                    && let Some(old) = self.try_rename(rel, &vanished)?
+                {
+                    vanished.retain(|v| v != &old);
+                    out.push((rel.clone(), Outcome::Indexed));
+                    continue;
+                }
+                let outcome = self.index_path_with(rel, prepared)?;
+                out.push((rel.clone(), outcome));
             }
-            if !vanished.is_empty()
-                && !self.serving().files.contains_key(&rel)
-                && let Some(old) = self.try_rename(&rel, &vanished)?
-            {
-                vanished.retain(|v| v != &old);
-                out.push((rel, Outcome::Indexed));
-                continue;
-            }
-            let outcome = self.index_path(&rel)?;
-            out.push((rel, outcome));
+            Ok(())
+        })?;
+        if self.stopping() {
+            return Ok(out);
         }
         for rel in vanished {
             self.remove_path(&rel)?;
@@ -471,7 +515,52 @@ impl Archive {
 
     /// Looks at one take (relative path): indexes it if new or changed, removes it if gone.
     pub fn index_path(&self, rel: &str) -> Result<Outcome> {
-        let outcome = self.index_path_inner(rel)?;
+        self.index_path_with(rel, None)
+    }
+
+    /// The expensive part of indexing `rel`, done ahead of [`Archive::index_path_with`]: the
+    /// bytes' hash and the parse with posture vectors. `None` when there is nothing to read
+    /// (not a take of the archive, unchanged by size and mtime) or the take changed while it
+    /// was read; indexing then looks at the file itself.
+    fn prepare(&self, rel: &str) -> Option<Prepared> {
+        let abs = self.root.join(rel);
+        if self.relative(&abs).as_deref() != Some(rel) {
+            return None;
+        }
+        let meta = std::fs::symlink_metadata(&abs)
+            .ok()
+            .filter(|m| m.is_file())?;
+        let (size, mtime) = (meta.len(), mtime_ns(&meta));
+        if let Some(k) = self.serving().files.get(rel)
+            && k.size == size
+            && k.mtime_ns == mtime
+            && k.state != FileState::Pending
+        {
+            return None;
+        }
+        let bytes = std::fs::read(&abs).ok()?;
+        let after = std::fs::metadata(&abs).ok()?;
+        if (after.len(), mtime_ns(&after)) != (size, mtime) {
+            return None;
+        }
+        let hash = content_hash(&bytes);
+        // A take only touched (same content) is not parsed again.
+        let touched = self
+            .serving()
+            .files
+            .get(rel)
+            .is_some_and(|k| k.hash == hash && k.size == size && k.state != FileState::Pending);
+        Some(Prepared {
+            size,
+            mtime,
+            hash,
+            parsed: (!touched).then(|| parse_take(rel, &bytes)),
+        })
+    }
+
+    /// [`Archive::index_path`], using `prepared` if it still describes the file.
+    fn index_path_with(&self, rel: &str, prepared: Option<Prepared>) -> Result<Outcome> {
+        let outcome = self.index_path_inner(rel, prepared)?;
         let mut s = self.serving_mut();
         if outcome == Outcome::Unsettled && !s.files.contains_key(rel) {
             s.pending.insert(rel.to_string());
@@ -481,7 +570,7 @@ impl Archive {
         Ok(outcome)
     }
 
-    fn index_path_inner(&self, rel: &str) -> Result<Outcome> {
+    fn index_path_inner(&self, rel: &str, prepared: Option<Prepared>) -> Result<Outcome> {
         let abs = self.root.join(rel);
         if self.relative(&abs).as_deref() != Some(rel) {
             return Ok(Outcome::Ignored);
@@ -507,11 +596,19 @@ impl Archive {
         {
             return Ok(Outcome::Unchanged);
         }
-        let bytes = match std::fs::read(&abs) {
-            Ok(b) => b,
-            Err(_) => return Ok(Outcome::Unsettled),
+        // What was prepared ahead still holds if the file has the same size and mtime.
+        let prepared = prepared.filter(|p| (p.size, p.mtime) == (size, mtime));
+        let (hash, ahead, bytes) = match prepared {
+            Some(Prepared {
+                hash,
+                parsed: Some(parsed),
+                ..
+            }) => (hash, Some(parsed), Vec::new()),
+            _ => match std::fs::read(&abs) {
+                Ok(b) => (content_hash(&b), None, b),
+                Err(_) => return Ok(Outcome::Unsettled),
+            },
         };
-        let hash = content_hash(&bytes);
         if let Some(k) = &known
             && k.hash == hash
             && k.size == size
@@ -532,13 +629,7 @@ impl Archive {
         if after.as_ref().map(|m| (m.len(), mtime_ns(m))) != Some((size, mtime)) {
             return Ok(Outcome::Unsettled);
         }
-        let parsed = bvh::parse(&bytes)
-            .map_err(|e| e.in_file(rel).to_string())
-            .and_then(|m| {
-                pose::posture_vectors(&m)
-                    .map(|v| (m.frames, m.frame_time, v))
-                    .map_err(|e| format!("{rel}: {e}"))
-            });
+        let parsed = ahead.unwrap_or_else(|| parse_take(rel, &bytes));
         let recent = SystemTime::now()
             .duration_since(UNIX_EPOCH)
             .map_or(0, |d| d.as_nanos() as i64)
@@ -1177,4 +1268,63 @@ pub fn check_threshold(t: f32) -> Result<()> {
 /// The clustering of a map (kept for callers that only have a map).
 pub fn clustering_of(map: &Map) -> Clustering {
     cluster::cluster(map)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synth::{self, Action, Clip, Rig, TakeSpec};
+
+    fn take_text(frames: usize) -> String {
+        synth::take(&TakeSpec::new(
+            Rig::Cmu,
+            vec![Clip {
+                action: Action::Walk,
+                frames,
+            }],
+        ))
+    }
+
+    fn temp_archive(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("mm-archive-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    /// A take prepared ahead and rewritten before its turn is indexed from what is on disk
+    /// then, never from the stale preparation.
+    #[test]
+    fn a_take_rewritten_after_it_was_prepared_is_indexed_as_it_is_now() {
+        let dir = temp_archive("prefetch");
+        let path = dir.join("a.bvh");
+        std::fs::write(&path, take_text(40)).unwrap();
+        let archive = Archive::open(
+            &dir,
+            Store::in_memory().unwrap(),
+            Vec::new(),
+            TrainDefaults::default(),
+        )
+        .unwrap();
+        let prepared = archive.prepare("a.bvh").expect("a new take is prepared");
+        assert!(matches!(prepared.parsed, Some(Ok((40, _, _)))));
+        // Rewritten (other length, later mtime) after the preparation.
+        std::fs::write(&path, take_text(70)).unwrap();
+        let f = std::fs::File::options().write(true).open(&path).unwrap();
+        f.set_modified(SystemTime::now() + std::time::Duration::from_secs(5))
+            .unwrap();
+        drop(f);
+        let outcome = archive.index_path_with("a.bvh", Some(prepared)).unwrap();
+        assert_eq!(outcome, Outcome::Indexed);
+        let (files, _) = archive.list("", 0, 10);
+        assert_eq!(files.len(), 1);
+        assert_eq!(files[0].frames, 70, "indexed from the file as it is now");
+        // Unchanged since: nothing to prepare, and the sync leaves it alone.
+        assert!(archive.prepare("a.bvh").is_none());
+        assert_eq!(
+            archive.sync(&["a.bvh".to_string()]).unwrap(),
+            vec![("a.bvh".to_string(), Outcome::Unchanged)]
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

@@ -239,12 +239,14 @@ struct Prepared {
     mtime: i64,
     hash: u64,
     /// `None` for a take whose content the index already has (only its mtime changed).
-    parsed: Option<std::result::Result<(usize, f32, Vec<f32>), String>>,
+    parsed: Option<Parsed>,
 }
 
-/// Parses a take and computes its posture vectors: (frames, frame time, vectors), or the
-/// error naming the file.
-fn parse_take(rel: &str, bytes: &[u8]) -> std::result::Result<(usize, f32, Vec<f32>), String> {
+/// A parsed take: (frames, frame time, posture vectors), or the error naming the file.
+type Parsed = std::result::Result<(usize, f32, Vec<f32>), String>;
+
+/// Parses a take and computes its posture vectors.
+fn parse_take(rel: &str, bytes: &[u8]) -> Parsed {
     bvh::parse(bytes)
         .map_err(|e| e.in_file(rel).to_string())
         .and_then(|m| {

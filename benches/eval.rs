@@ -105,10 +105,7 @@ impl Setting {
     fn describe(&self) -> String {
         let mut s = format!(
             "{}, {}, {}, target {}",
-            match self.trainer {
-                Trainer::Online => "online",
-                Trainer::Batch => "batch",
-            },
+            self.trainer.name(),
             match self.init {
                 Init::Pca => "PCA",
                 Init::Zero => "zero",

@@ -120,10 +120,7 @@ fn stages(label: &str, files: &[PathBuf]) -> Vec<Vec<f32>> {
         "| SOM {}x{} {}, {} epochs | {train:.2?} | |",
         cfg.nx,
         cfg.ny,
-        match cfg.trainer {
-            som::Trainer::Online => "online",
-            som::Trainer::Batch => "batch",
-        },
+        cfg.trainer.name(),
         cfg.epochs
     );
     println!(

@@ -198,7 +198,7 @@ fn train(dir: &Path) {
             let line = json!({
                 "workload": w.name,
                 "trainer": format!("motionmap {label}"),
-                "kind": if trainer == Trainer::Online { "online" } else { "batch" },
+                "kind": trainer.name(),
                 "threads": threads_used,
                 "wall_s": median(&times),
                 "runs_s": times,

@@ -6,26 +6,16 @@
 //! Build the daemon first: `cargo build -p motionmap-daemon --bin motionmapd`.
 
 use motionmap_client::{Client, ClientError, code_name};
-use motionmap_daemon::synth::{self, Action, Clip, Rig, TakeSpec};
+use motionmap_daemon::synth::{self, Action, Rig};
 use motionmap_daemon::{bvh, pose};
 use motionmap_proto as pb;
 use motionmap_proto::motion_map_client::MotionMapClient;
-use motionmap_tests::{Daemon, temp_dir};
+use motionmap_tests::{Daemon, synth_spec, temp_dir};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, SystemTime};
 
 fn take_text(rig: Rig, clips: &[(Action, usize)], seed: u64) -> String {
-    let spec = TakeSpec {
-        seed,
-        ..TakeSpec::new(
-            rig,
-            clips
-                .iter()
-                .map(|&(action, frames)| Clip { action, frames })
-                .collect(),
-        )
-    };
-    synth::take(&spec)
+    synth::take(&synth_spec(rig, clips, seed))
 }
 
 /// Writes `bytes` to `path` (creating folders) with an mtime a minute ago, so the daemon's

@@ -71,7 +71,7 @@ impl Default for TrainDefaults {
     fn default() -> Self {
         TrainDefaults {
             epochs: 1000,
-            trainer: Trainer::Batch,
+            trainer: Trainer::default(),
             target_samples: None,
             seed: 0,
         }
@@ -230,10 +230,24 @@ fn io_err(path: &Path, e: std::io::Error) -> ArchiveError {
 }
 
 /// A fast 64-bit content hash (not cryptographic: it detects changed takes).
-/// Takes prepared ahead of the one being committed during a sync.
+/// Takes looked at ahead of the one being committed during a sync.
 const PREFETCH: usize = 2;
 
-/// A take read, hashed and parsed ahead of its indexing ([`Archive::prepare`]).
+/// What [`Archive::look`] found on disk for a take.
+enum Look {
+    /// Not a take of the archive: outside it (through a symlinked folder), a folder, a symlink.
+    Ignored,
+    /// Not on disk.
+    Gone,
+    /// The size and mtime it was indexed with.
+    Unchanged,
+    /// Unreadable, or changed while it was read: still being written.
+    Unsettled,
+    /// New or changed (or only touched) content.
+    Read(Prepared),
+}
+
+/// A take read and hashed, and parsed unless its content is the indexed one.
 struct Prepared {
     size: u64,
     mtime: i64,
@@ -244,6 +258,11 @@ struct Prepared {
 
 /// A parsed take: (frames, frame time, posture vectors), or the error naming the file.
 type Parsed = std::result::Result<(usize, f32, Vec<f32>), String>;
+
+/// Whether the file at `abs` still has this size and mtime.
+fn same_stat(abs: &Path, size: u64, mtime: i64) -> bool {
+    std::fs::metadata(abs).is_ok_and(|m| (m.len(), mtime_ns(&m)) == (size, mtime))
+}
 
 /// Parses a take and computes its posture vectors.
 fn parse_take(rel: &str, bytes: &[u8]) -> Parsed {
@@ -432,17 +451,17 @@ impl Archive {
         std::thread::scope(|scope| -> Result<()> {
             // Both ends live inside the scope: whichever side stops first drops its end and
             // the other is released (the scope joins the thread only after this closure).
-            let (tx, rx) = std::sync::mpsc::sync_channel::<Option<Prepared>>(PREFETCH);
+            let (tx, rx) = std::sync::mpsc::sync_channel::<Look>(PREFETCH);
             let ahead = &present;
             scope.spawn(move || {
                 for rel in ahead {
-                    if self.stopping() || tx.send(self.prepare(rel)).is_err() {
+                    if self.stopping() || tx.send(self.look(rel)).is_err() {
                         return;
                     }
                 }
             });
             for rel in &present {
-                let prepared = rx.recv().ok().flatten();
+                let ahead = rx.recv().ok();
                 if self.stopping() {
                     return Ok(());
                 }
@@ -454,7 +473,7 @@ impl Archive {
                     out.push((rel.clone(), Outcome::Indexed));
                     continue;
                 }
-                let outcome = self.index_path_with(rel, prepared)?;
+                let outcome = self.index_path_with(rel, ahead)?;
                 out.push((rel.clone(), outcome));
             }
             Ok(())
@@ -520,39 +539,44 @@ impl Archive {
         self.index_path_with(rel, None)
     }
 
-    /// The expensive part of indexing `rel`, done ahead of [`Archive::index_path_with`]: the
-    /// bytes' hash and the parse with posture vectors. `None` when there is nothing to read
-    /// (not a take of the archive, unchanged by size and mtime) or the take changed while it
-    /// was read; indexing then looks at the file itself.
-    fn prepare(&self, rel: &str) -> Option<Prepared> {
+    /// What is on disk for `rel`, read without changing anything: the take's bytes hashed
+    /// and, unless they are the indexed content, parsed into posture vectors. The sync runs
+    /// this ahead on a second thread; [`Archive::index_path_with`] acts on it.
+    fn look(&self, rel: &str) -> Look {
         let abs = self.root.join(rel);
         if self.relative(&abs).as_deref() != Some(rel) {
-            return None;
+            return Look::Ignored;
         }
-        let meta = std::fs::symlink_metadata(&abs)
-            .ok()
-            .filter(|m| m.is_file())?;
+        let meta = match std::fs::symlink_metadata(&abs) {
+            Ok(m) if m.is_file() => m,
+            Ok(_) => return Look::Ignored,
+            Err(_) => return Look::Gone,
+        };
         let (size, mtime) = (meta.len(), mtime_ns(&meta));
-        if let Some(k) = self.serving().files.get(rel)
-            && k.size == size
-            && k.mtime_ns == mtime
-            && k.state != FileState::Pending
+        let indexed = |k: &FileRecord| k.size == size && k.state != FileState::Pending;
+        if self
+            .serving()
+            .files
+            .get(rel)
+            .is_some_and(|k| indexed(k) && k.mtime_ns == mtime)
         {
-            return None;
+            return Look::Unchanged;
         }
-        let bytes = std::fs::read(&abs).ok()?;
-        let after = std::fs::metadata(&abs).ok()?;
-        if (after.len(), mtime_ns(&after)) != (size, mtime) {
-            return None;
+        let Ok(bytes) = std::fs::read(&abs) else {
+            return Look::Unsettled;
+        };
+        // A take still being written changes under us: leave it for when it settles.
+        if !same_stat(&abs, size, mtime) {
+            return Look::Unsettled;
         }
         let hash = content_hash(&bytes);
-        // A take only touched (same content) is not parsed again.
+        // A take only touched (the indexed content) is not parsed again.
         let touched = self
             .serving()
             .files
             .get(rel)
-            .is_some_and(|k| k.hash == hash && k.size == size && k.state != FileState::Pending);
-        Some(Prepared {
+            .is_some_and(|k| indexed(k) && k.hash == hash);
+        Look::Read(Prepared {
             size,
             mtime,
             hash,
@@ -560,9 +584,9 @@ impl Archive {
         })
     }
 
-    /// [`Archive::index_path`], using `prepared` if it still describes the file.
-    fn index_path_with(&self, rel: &str, prepared: Option<Prepared>) -> Result<Outcome> {
-        let outcome = self.index_path_inner(rel, prepared)?;
+    /// [`Archive::index_path`], acting on `ahead` if it was read from the file as it still is.
+    fn index_path_with(&self, rel: &str, ahead: Option<Look>) -> Result<Outcome> {
+        let outcome = self.index_path_inner(rel, ahead)?;
         let mut s = self.serving_mut();
         if outcome == Outcome::Unsettled && !s.files.contains_key(rel) {
             s.pending.insert(rel.to_string());
@@ -572,44 +596,31 @@ impl Archive {
         Ok(outcome)
     }
 
-    fn index_path_inner(&self, rel: &str, prepared: Option<Prepared>) -> Result<Outcome> {
-        let abs = self.root.join(rel);
-        if self.relative(&abs).as_deref() != Some(rel) {
-            return Ok(Outcome::Ignored);
-        }
-        let meta = match std::fs::symlink_metadata(&abs) {
-            Ok(m) if m.is_file() => m,
-            Ok(_) => return Ok(Outcome::Ignored),
-            Err(_) => {
-                return if self.serving().files.contains_key(rel) {
-                    self.remove_path(rel)?;
-                    Ok(Outcome::Removed)
-                } else {
-                    Ok(Outcome::Ignored)
-                };
+    fn index_path_inner(&self, rel: &str, ahead: Option<Look>) -> Result<Outcome> {
+        // Only a read take is worth keeping from ahead, and only while the file has the size
+        // and mtime it was read with; anything else is looked at again (a stat).
+        let look = match ahead {
+            Some(Look::Read(p)) if same_stat(&self.root.join(rel), p.size, p.mtime) => {
+                Look::Read(p)
             }
+            _ => self.look(rel),
         };
-        let (size, mtime) = (meta.len(), mtime_ns(&meta));
         let known = self.serving().files.get(rel).cloned();
-        if let Some(k) = &known
-            && k.size == size
-            && k.mtime_ns == mtime
-            && k.state != FileState::Pending
-        {
-            return Ok(Outcome::Unchanged);
-        }
-        // What was prepared ahead still holds if the file has the same size and mtime.
-        let prepared = prepared.filter(|p| (p.size, p.mtime) == (size, mtime));
-        let (hash, ahead, bytes) = match prepared {
-            Some(Prepared {
-                hash,
-                parsed: Some(parsed),
-                ..
-            }) => (hash, Some(parsed), Vec::new()),
-            _ => match std::fs::read(&abs) {
-                Ok(b) => (content_hash(&b), None, b),
-                Err(_) => return Ok(Outcome::Unsettled),
-            },
+        let Prepared {
+            size,
+            mtime,
+            hash,
+            parsed,
+        } = match look {
+            Look::Ignored => return Ok(Outcome::Ignored),
+            Look::Gone if known.is_some() => {
+                self.remove_path(rel)?;
+                return Ok(Outcome::Removed);
+            }
+            Look::Gone => return Ok(Outcome::Ignored),
+            Look::Unchanged => return Ok(Outcome::Unchanged),
+            Look::Unsettled => return Ok(Outcome::Unsettled),
+            Look::Read(p) => p,
         };
         if let Some(k) = &known
             && k.hash == hash
@@ -626,12 +637,11 @@ impl Archive {
             self.serving_mut().files.insert(rel.to_string(), record);
             return Ok(Outcome::Unchanged);
         }
-        // A take still being written changes under us: leave it for when it settles.
-        let after = std::fs::metadata(&abs).ok();
-        if after.as_ref().map(|m| (m.len(), mtime_ns(m))) != Some((size, mtime)) {
-            return Ok(Outcome::Unsettled);
-        }
-        let parsed = ahead.unwrap_or_else(|| parse_take(rel, &bytes));
+        let Some(parsed) = parsed else {
+            // Read ahead as the indexed content, but the record changed since (a rename
+            // moved another take's here): look again.
+            return self.index_path_inner(rel, None);
+        };
         let recent = SystemTime::now()
             .duration_since(UNIX_EPOCH)
             .map_or(0, |d| d.as_nanos() as i64)
@@ -1176,10 +1186,7 @@ impl Archive {
             samples: trained_samples,
             seconds: started.elapsed().as_secs_f64(),
             epochs: epochs as u32,
-            trainer: match cfg.trainer {
-                Trainer::Online => "online".into(),
-                Trainer::Batch => "batch".into(),
-            },
+            trainer: cfg.trainer.name().into(),
         };
         let sample_rows: Option<Vec<(Source, &[f32])>> = new_set.as_ref().map(|s| {
             s.sources()
@@ -1308,7 +1315,9 @@ mod tests {
             TrainDefaults::default(),
         )
         .unwrap();
-        let prepared = archive.prepare("a.bvh").expect("a new take is prepared");
+        let Look::Read(prepared) = archive.look("a.bvh") else {
+            panic!("a new take is read")
+        };
         assert!(matches!(prepared.parsed, Some(Ok((40, _, _)))));
         // Rewritten (other length, later mtime) after the preparation.
         std::fs::write(&path, take_text(70)).unwrap();
@@ -1316,13 +1325,15 @@ mod tests {
         f.set_modified(SystemTime::now() + std::time::Duration::from_secs(5))
             .unwrap();
         drop(f);
-        let outcome = archive.index_path_with("a.bvh", Some(prepared)).unwrap();
+        let outcome = archive
+            .index_path_with("a.bvh", Some(Look::Read(prepared)))
+            .unwrap();
         assert_eq!(outcome, Outcome::Indexed);
         let (files, _) = archive.list("", 0, 10);
         assert_eq!(files.len(), 1);
         assert_eq!(files[0].frames, 70, "indexed from the file as it is now");
-        // Unchanged since: nothing to prepare, and the sync leaves it alone.
-        assert!(archive.prepare("a.bvh").is_none());
+        // Unchanged since: nothing to read, and the sync leaves it alone.
+        assert!(matches!(archive.look("a.bvh"), Look::Unchanged));
         assert_eq!(
             archive.sync(&["a.bvh".to_string()]).unwrap(),
             vec![("a.bvh".to_string(), Outcome::Unchanged)]

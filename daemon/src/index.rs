@@ -412,7 +412,7 @@ fn radix_sort_by_key<T: Copy>(v: &mut Vec<T>, key: impl Fn(&T) -> u64) {
     while shift < 64 {
         if (varying >> shift) & (BUCKETS as u64 - 1) != 0 {
             let digit = |x: &T| ((key(x) >> shift) as usize) & (BUCKETS - 1);
-            let mut at = vec![0usize; BUCKETS];
+            let mut at = [0usize; BUCKETS];
             for x in v.iter() {
                 at[digit(x)] += 1;
             }

@@ -68,10 +68,21 @@ impl Map {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Trainer {
     /// The paper's sequential SOM (one update per sample).
-    #[default]
     Online,
-    /// The batch SOM (one update per epoch), parallel over samples.
+    /// The batch SOM (one update per epoch), parallel over samples: the default (see
+    /// [`TrainConfig::for_samples`]).
+    #[default]
     Batch,
+}
+
+impl Trainer {
+    /// The name used in flags, config files and generation records: `online` or `batch`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Trainer::Online => "online",
+            Trainer::Batch => "batch",
+        }
+    }
 }
 
 /// The model vectors a training starts from.
@@ -112,7 +123,7 @@ impl TrainConfig {
             nx,
             ny,
             epochs: 1000,
-            trainer: Trainer::Batch,
+            trainer: Trainer::default(),
             init: Init::Pca,
             seed: 0,
         }

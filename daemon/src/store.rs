@@ -165,16 +165,18 @@ impl Store {
             Err(StoreError::Schema {
                 found, expected, ..
             }) if found < expected => {
-                let mut backup = path.as_os_str().to_owned();
-                backup.push(format!(".schema-{found}.bak"));
-                let mut backup = std::path::PathBuf::from(backup);
-                let mut n = 1;
-                while backup.exists() {
-                    let mut b = path.as_os_str().to_owned();
-                    b.push(format!(".schema-{found}.{n}.bak"));
-                    backup = b.into();
-                    n += 1;
-                }
+                // FILE.schema-N.bak, or FILE.schema-N.1.bak, .2.bak … when taken.
+                let backup = (0..)
+                    .map(|n| {
+                        let mut b = path.as_os_str().to_owned();
+                        b.push(match n {
+                            0 => format!(".schema-{found}.bak"),
+                            n => format!(".schema-{found}.{n}.bak"),
+                        });
+                        std::path::PathBuf::from(b)
+                    })
+                    .find(|b| !b.exists())
+                    .expect("some backup name is free");
                 std::fs::rename(path, &backup).map_err(|e| {
                     StoreError::Db(format!(
                         "moving the old index {} to {}: {e}",
@@ -918,6 +920,17 @@ mod tests {
         assert_eq!(snap.next_file_id, 6);
     }
 
+    /// Overwrites the schema number of the database at `path`.
+    fn write_schema(path: &Path, version: u64) {
+        let db = Database::create(path).unwrap();
+        let txn = db.begin_write().unwrap();
+        txn.open_table(META)
+            .unwrap()
+            .insert("schema", version.to_le_bytes().as_slice())
+            .unwrap();
+        txn.commit().unwrap();
+    }
+
     #[test]
     fn schema_version_is_checked_on_open() {
         let dir = std::env::temp_dir().join(format!("mm-store-{}", std::process::id()));
@@ -925,15 +938,7 @@ mod tests {
         let path = dir.join("v.redb");
         let _ = std::fs::remove_file(&path);
         drop(Store::open(&path).unwrap());
-        {
-            let db = Database::create(&path).unwrap();
-            let txn = db.begin_write().unwrap();
-            txn.open_table(META)
-                .unwrap()
-                .insert("schema", 99u64.to_le_bytes().as_slice())
-                .unwrap();
-            txn.commit().unwrap();
-        }
+        write_schema(&path, 99);
         let Err(e) = Store::open(&path) else {
             panic!("opened a future schema")
         };
@@ -981,15 +986,7 @@ mod tests {
         assert_eq!(again.unwrap(), dir.join("motionmap.redb.schema-1.1.bak"));
         assert_eq!(v1_files(&backup), 2);
         // A future schema stays where it is.
-        {
-            let db = Database::create(&path).unwrap();
-            let txn = db.begin_write().unwrap();
-            txn.open_table(META)
-                .unwrap()
-                .insert("schema", 99u64.to_le_bytes().as_slice())
-                .unwrap();
-            txn.commit().unwrap();
-        }
+        write_schema(&path, 99);
         assert!(Store::open_or_rebuild(&path).is_err());
         assert!(path.exists() && !dir.join("motionmap.redb.schema-99.bak").exists());
         std::fs::remove_dir_all(&dir).unwrap();

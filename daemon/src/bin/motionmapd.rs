@@ -103,9 +103,10 @@ async fn run() -> anyhow::Result<()> {
     }
     let defaults = TrainDefaults {
         epochs: cfg.epochs.unwrap_or(1000),
+        // Config validation admits only `online` and `batch`.
         trainer: match cfg.trainer.as_deref() {
             Some("online") => Trainer::Online,
-            _ => Trainer::Batch,
+            _ => Trainer::default(),
         },
         target_samples: cfg.target_samples,
         seed: cfg.seed.unwrap_or(0),

@@ -60,9 +60,25 @@ pub fn status_text(status: &StatusReply) -> String {
         "training",
         if status.training { "yes" } else { "no" }.into(),
     ));
+    if let Some(p) = &status.scan {
+        rows.push(("scan", progress_part_text(p, "takes")));
+    }
+    if let Some(p) = &status.retrain {
+        rows.push(("retrain", progress_part_text(p, "epochs")));
+    }
+    rows.push(("settled", if status.settled { "yes" } else { "no" }.into()));
     rows.iter()
         .map(|(name, value)| format!("{name:<10} {value}\n"))
         .collect()
+}
+
+/// `scanning 120/600 takes`: a scan's or a retrain's progress.
+pub fn progress_part_text(p: &motionmap_proto::Progress, unit: &str) -> String {
+    if p.total == 0 {
+        p.stage.clone()
+    } else {
+        format!("{} {}/{} {unit}", p.stage, p.done, p.total)
+    }
 }
 
 /// `files`: `state  frames  path  error` aligned, then a count line. `total` is the
@@ -225,6 +241,13 @@ mod tests {
             training: false,
             archive: "/takes".into(),
             version: "0.1.0".into(),
+            scan: Some(motionmap_proto::Progress {
+                stage: "scanning".into(),
+                done: 64,
+                total: 200,
+            }),
+            retrain: None,
+            settled: false,
         }
     }
 
@@ -240,6 +263,15 @@ mod tests {
         assert_eq!(v["grid"], json!({"nx": 21, "ny": 20}));
         assert_eq!(v["staleness"], 12);
         assert_eq!(v["training"], false);
+        assert_eq!(
+            v["scan"],
+            json!({"stage": "scanning", "done": 64, "total": 200})
+        );
+        assert_eq!(
+            (v["retrain"].clone(), v["settled"].clone()),
+            (Value::Null, json!(false))
+        );
+        assert!(status_text(&status()).contains("scanning 64/200 takes"));
         let empty = status_json(&StatusReply::default());
         assert_eq!(empty["grid"], json!({"nx": 0, "ny": 0}));
         assert_eq!(empty["generation"], 0);

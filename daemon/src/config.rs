@@ -71,6 +71,14 @@ pub struct Config {
     #[arg(long, env = "MOTIONMAP_INSECURE")]
     #[serde(default)]
     pub insecure: bool,
+    /// Watch the archive by polling it every SECS seconds instead of with inotify (for
+    /// network shares, NFS or SMB, where inotify sees no writes made by other machines).
+    #[arg(long, value_name = "SECS", env = "MOTIONMAP_POLL")]
+    pub poll: Option<f64>,
+    /// Reconcile the whole archive every SECS seconds, as a safety net for missed events
+    /// [default: never].
+    #[arg(long, value_name = "SECS", env = "MOTIONMAP_RESCAN")]
+    pub rescan: Option<f64>,
 }
 
 /// A bad configuration, naming the file or setting.
@@ -112,6 +120,8 @@ impl Config {
             tls_cert: self.tls_cert.or(file.tls_cert),
             tls_key: self.tls_key.or(file.tls_key),
             insecure: self.insecure || file.insecure,
+            poll: self.poll.or(file.poll),
+            rescan: self.rescan.or(file.rescan),
         }
         .validated()
     }
@@ -144,6 +154,15 @@ impl Config {
             }
             _ => {}
         }
+        for (flag, secs) in [("--poll", self.poll), ("--rescan", self.rescan)] {
+            if let Some(secs) = secs
+                && !(secs.is_finite() && (0.01..=86_400.0 * 365.0).contains(&secs))
+            {
+                return Err(ConfigError::Invalid(format!(
+                    "{flag} {secs}: expected seconds between 0.01 and a year"
+                )));
+            }
+        }
         if self.token_file.is_none() && !self.insecure {
             let open = [
                 ("gRPC", "--listen", self.listen_addr()),
@@ -168,6 +187,16 @@ impl Config {
     /// Training epochs with their default.
     pub fn epochs(&self) -> usize {
         self.epochs.unwrap_or(som::DEFAULT_EPOCHS)
+    }
+
+    /// `--poll` as a duration.
+    pub fn poll_interval(&self) -> Option<std::time::Duration> {
+        self.poll.map(std::time::Duration::from_secs_f64)
+    }
+
+    /// `--rescan` as a duration.
+    pub fn rescan_interval(&self) -> Option<std::time::Duration> {
+        self.rescan.map(std::time::Duration::from_secs_f64)
     }
 
     /// The TLS certificate and key files, when both are given.
@@ -298,5 +327,25 @@ mod tests {
         check(&["--http", "[::1]:8", "--listen", "127.0.0.2:9"]).unwrap();
         check(&["--listen", "0.0.0.0:7", "--insecure"]).unwrap();
         check(&["--listen", "0.0.0.0:7", "--token-file", "t"]).unwrap();
+    }
+
+    #[test]
+    fn poll_and_rescan_are_positive_seconds() {
+        let c = check(&["--poll", "1.5", "--rescan", "600"]).unwrap();
+        assert_eq!(
+            c.poll_interval(),
+            Some(std::time::Duration::from_millis(1500))
+        );
+        assert_eq!(
+            c.rescan_interval(),
+            Some(std::time::Duration::from_secs(600))
+        );
+        assert_eq!(check(&[]).unwrap().rescan_interval(), None);
+        for bad in ["0", "NaN", "inf", "1e9"] {
+            let e = check(&["--poll", bad]).unwrap_err().to_string();
+            assert!(e.contains("--poll"), "{bad}: {e}");
+        }
+        let e = check(&["--rescan", "0"]).unwrap_err().to_string();
+        assert!(e.contains("--rescan 0"), "{e}");
     }
 }

@@ -26,6 +26,7 @@
 //! | `GET /api/expand?node=&threshold=&generation=` | `{generation, node, threshold, nodes: [...]}` |
 //! | `GET /api/search?keys=1,2&threshold=&max_frames=&generation=&offset=&limit=` | as `motionmap search --json`, plus `keys`, `threshold` and `offset`; `limit` default 100, ≤ 10000 |
 //! | `GET /api/export?file=&start=&end=` | the segment as a BVH download (`Content-Disposition: attachment; filename="walk_12-80.bvh"`) |
+//! | `GET /metrics` | the daemon's metrics in the Prometheus text format ([`crate::metrics`]) |
 //!
 //! `neighbour_distance` is the median distance d̃ between the model vectors of
 //! 4-neighbouring nodes and `t_step` the engine's "widen T" step (half of it), both computed
@@ -77,6 +78,7 @@ pub fn router(archive: Arc<Archive>) -> Router {
         .route("/api/expand", get(expand))
         .route("/api/search", get(search))
         .route("/api/export", get(export))
+        .route("/metrics", get(metrics))
         .fallback(not_found)
         .with_state(archive)
 }
@@ -368,6 +370,16 @@ async fn status(State(a): State<Shared>, p: Params) -> ApiResult {
     Ok(json_response(json::status_json(&reply)))
 }
 
+/// `/metrics`: the Prometheus text exposition.
+async fn metrics(State(a): State<Shared>) -> Response {
+    let mut r = a.metrics_text().into_response();
+    r.headers_mut().insert(
+        header::CONTENT_TYPE,
+        HeaderValue::from_static(crate::metrics::CONTENT_TYPE),
+    );
+    r
+}
+
 async fn map(State(a): State<Shared>, p: Params) -> ApiResult {
     p.only(&[])?;
     Ok(json_response(json::map_json(&convert::map(
@@ -479,7 +491,20 @@ async fn expand(State(a): State<Shared>, p: Params) -> ApiResult {
     })))
 }
 
-async fn search(State(a): State<Shared>, p: Params) -> ApiResult {
+/// `/api/search`, counted in the metrics as `http_search` (outcome `ok` or the HTTP status).
+async fn search(state: State<Shared>, p: Params) -> ApiResult {
+    let started = std::time::Instant::now();
+    let a = state.0.clone();
+    let result = search_page(state, p).await;
+    let outcome = match &result {
+        Ok(_) => "ok".to_string(),
+        Err(e) => e.status.as_u16().to_string(),
+    };
+    a.metrics().searched("http_search", &outcome, started);
+    result
+}
+
+async fn search_page(State(a): State<Shared>, p: Params) -> ApiResult {
     p.only(&[
         "keys",
         "threshold",

@@ -7,7 +7,8 @@
 
 use crate::archive::{Archive, Outcome};
 use crate::request::Retrain;
-use notify_debouncer_full::{DebounceEventResult, new_debouncer, notify::RecursiveMode};
+use notify_debouncer_full::notify::{self, RecursiveMode};
+use notify_debouncer_full::{DebounceEventResult, new_debouncer, new_debouncer_opt};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -25,6 +26,11 @@ pub struct WatchConfig {
     pub max_retry: Duration,
     /// Train the first map by itself when none exists.
     pub auto_train: bool,
+    /// Watch by polling the folder every this often (notify's `PollWatcher`) instead of
+    /// inotify: for network shares, where inotify sees no writes made by other machines.
+    pub poll: Option<Duration>,
+    /// A full reconciliation this often, as a safety net for missed events.
+    pub rescan: Option<Duration>,
 }
 
 impl Default for WatchConfig {
@@ -33,6 +39,8 @@ impl Default for WatchConfig {
             settle: Duration::from_millis(250),
             max_retry: Duration::from_secs(30),
             auto_train: true,
+            poll: None,
+            rescan: None,
         }
     }
 }
@@ -73,25 +81,52 @@ pub fn start(
 ) -> notify_debouncer_full::notify::Result<Watcher> {
     let (tx, rx) = mpsc::channel::<Msg>();
     let events_tx = tx.clone();
-    let mut debouncer = new_debouncer(
-        cfg.settle,
-        None,
-        move |res: DebounceEventResult| match res {
-            Ok(events) => {
-                let paths: Vec<PathBuf> = events.into_iter().flat_map(|e| e.event.paths).collect();
-                if !paths.is_empty() {
-                    let _ = events_tx.send(Msg::Paths(paths));
-                }
+    let counted = archive.clone();
+    let handler = move |res: DebounceEventResult| match res {
+        Ok(events) => {
+            for e in &events {
+                counted.metrics().watch_events(event_kind(&e.event.kind), 1);
             }
-            Err(errors) => {
-                for e in errors {
-                    tracing::warn!("watch error: {e}");
-                }
-                let _ = events_tx.send(Msg::Rescan);
+            let paths: Vec<PathBuf> = events.into_iter().flat_map(|e| e.event.paths).collect();
+            if !paths.is_empty() {
+                let _ = events_tx.send(Msg::Paths(paths));
             }
-        },
-    )?;
-    debouncer.watch(archive.root(), RecursiveMode::Recursive)?;
+        }
+        Err(errors) => {
+            counted.metrics().watch_events("error", errors.len() as u64);
+            for e in errors {
+                tracing::warn!("watch error: {e}");
+            }
+            let _ = events_tx.send(Msg::Rescan);
+        }
+    };
+    let debouncer: Box<dyn std::any::Any + Send> = match cfg.poll {
+        None => {
+            let mut d = new_debouncer(cfg.settle, None, handler)?;
+            d.watch(archive.root(), RecursiveMode::Recursive)?;
+            Box::new(d)
+        }
+        Some(interval) => {
+            let config = notify_debouncer_full::Config::default()
+                .with_timeout(cfg.settle)
+                .with_notify_config(
+                    notify::Config::default()
+                        .with_poll_interval(interval)
+                        .with_event_kinds(notify::EventKindMask::CORE),
+                );
+            let mut d = new_debouncer_opt::<_, notify::PollWatcher, _>(
+                config,
+                handler,
+                notify_debouncer_full::NoCache::new(),
+            )?;
+            d.watch(archive.root(), RecursiveMode::Recursive)?;
+            tracing::info!(
+                seconds = interval.as_secs_f64(),
+                "watching the archive by polling"
+            );
+            Box::new(d)
+        }
+    };
     let worker = std::thread::Builder::new()
         .name("motionmap-indexer".into())
         .spawn(move || worker(archive, cfg, rx))
@@ -99,8 +134,18 @@ pub fn start(
     Ok(Watcher {
         tx,
         worker: Some(worker),
-        _debouncer: Box::new(debouncer),
+        _debouncer: debouncer,
     })
+}
+
+/// The metrics' name of a file-system event's kind.
+fn event_kind(kind: &notify::EventKind) -> &'static str {
+    match kind {
+        notify::EventKind::Create(_) => "create",
+        notify::EventKind::Modify(_) => "modify",
+        notify::EventKind::Remove(_) => "remove",
+        _ => "other",
+    }
 }
 
 fn log_outcomes(results: &[(String, Outcome)]) {
@@ -166,12 +211,15 @@ impl Retries {
     }
 }
 
-/// Trains the first map on its own thread.
+/// Trains the first map on its own thread; the archive counts as settled once it is done
+/// (or failed).
 fn train_first_map(archive: &Arc<Archive>) {
     let a = archive.clone();
     std::thread::spawn(move || {
         tracing::info!("training the first map");
-        match a.retrain(&Retrain::default(), &mut |_| {}) {
+        let result = a.retrain(&Retrain::default(), &mut |_| {});
+        a.set_settled(true);
+        match result {
             Ok(g) => tracing::info!(
                 generation = g.id,
                 samples = g.samples,
@@ -232,26 +280,49 @@ fn worker(archive: Arc<Archive>, cfg: WatchConfig, rx: mpsc::Receiver<Msg>) {
         Err(e) => tracing::error!("reconciling the archive failed: {e}"),
     }
     let mut dirty = true;
+    let mut next_rescan = cfg.rescan.map(|every| Instant::now() + every);
     loop {
         if dirty && retry.only_stuck() {
             archive.settled();
             if cfg.auto_train && archive.needs_first_map() {
+                // Settled once the map is trained (train_first_map).
                 train_first_map(&archive);
+            } else {
+                archive.set_settled(true);
             }
             dirty = false;
         }
-        let result = match rx.recv_timeout(retry.next_in()) {
+        let mut wait = retry.next_in();
+        if let Some(at) = next_rescan {
+            wait = wait.min(at.saturating_duration_since(Instant::now()));
+        }
+        let msg = match rx.recv_timeout(wait) {
             Ok(Msg::Stop) | Err(RecvTimeoutError::Disconnected) => return,
-            Ok(Msg::Rescan) => archive.reconcile(),
-            Ok(Msg::Paths(paths)) => sync_paths(&archive, paths),
+            Err(RecvTimeoutError::Timeout)
+                if next_rescan.is_some_and(|at| at <= Instant::now()) =>
+            {
+                next_rescan = cfg.rescan.map(|every| Instant::now() + every);
+                archive.metrics().watch_events("rescan", 1);
+                Msg::Rescan
+            }
             Err(RecvTimeoutError::Timeout) => {
                 let results = retry_due(&archive, &retry);
                 // A retry that finds its take still unsettled changes nothing to announce.
-                dirty |= results.iter().any(|(_, o)| *o != Outcome::Unsettled);
+                if results.iter().any(|(_, o)| *o != Outcome::Unsettled) {
+                    dirty = true;
+                    archive.set_settled(false);
+                }
                 log_outcomes(&results);
                 retry.note(&results, cfg.settle, cfg.max_retry);
                 continue;
             }
+            Ok(msg) => msg,
+        };
+        archive.set_settled(false);
+        let result = match msg {
+            Msg::Rescan => archive.reconcile(),
+            Msg::Paths(paths) => sync_paths(&archive, paths),
+            Msg::Stop => return,
         };
         match result {
             Ok(results) => {
@@ -259,7 +330,10 @@ fn worker(archive: Arc<Archive>, cfg: WatchConfig, rx: mpsc::Receiver<Msg>) {
                 log_outcomes(&results);
                 retry.note(&results, cfg.settle, cfg.max_retry);
             }
-            Err(e) => tracing::error!("applying archive changes failed: {e}"),
+            Err(e) => {
+                dirty = true;
+                tracing::error!("applying archive changes failed: {e}");
+            }
         }
     }
 }

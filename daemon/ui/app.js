@@ -91,6 +91,7 @@ async function pollStatus() {
     if (s.staleness) parts.push(`${fmt(s.staleness)} new samples since training`);
     if (s.training) parts.push('training…');
     $('status').textContent = parts.join(' · ');
+    showProgress(s);
     if (s.generation && !state.map) {
       state.mapLoading = state.mapLoading || loadMap().finally(() => { state.mapLoading = null; });
       await state.mapLoading;
@@ -101,6 +102,28 @@ async function pollStatus() {
   } catch (e) {
     $('status').textContent = `daemon unreachable: ${e.message}`;
   }
+}
+
+// The bar of a running scan (takes looked at of those found) or retrain (epochs), from
+// the status's `scan` and `retrain` parts; hidden when neither runs.
+function showProgress(s) {
+  const part = s.retrain || s.scan;
+  const box = $('progress');
+  if (!part) {
+    box.hidden = true;
+    return;
+  }
+  const what = s.retrain ? 'epochs' : 'takes';
+  const bar = $('progress-bar');
+  if (part.total > 0) {
+    bar.max = part.total;
+    bar.value = part.done;
+    $('progress-label').textContent = `${part.stage} ${fmt(part.done)}/${fmt(part.total)} ${what}`;
+  } else {
+    bar.removeAttribute('value');
+    $('progress-label').textContent = part.stage;
+  }
+  box.hidden = false;
 }
 
 // ---------------------------------------------------------------------------------------

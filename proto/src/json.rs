@@ -6,8 +6,8 @@
 use serde_json::{Value, json};
 
 use crate::{
-    Event, FileInfo, FileNodesReply, FileState, Grid, LocateReply, MapReply, RetrainProgress,
-    SearchReply, StatusReply, event,
+    Event, FileInfo, FileNodesReply, FileState, Grid, LocateReply, MapReply, Progress,
+    RetrainProgress, SearchReply, StatusReply, event,
 };
 
 /// `"indexed"`, `"pending"`, `"failed"` (or `"unknown"` for an unset state).
@@ -63,7 +63,15 @@ pub fn status_json(status: &StatusReply) -> Value {
         "training": status.training,
         "archive": status.archive,
         "version": status.version,
+        "scan": status.scan.as_ref().map(progress_part_json),
+        "retrain": status.retrain.as_ref().map(progress_part_json),
+        "settled": status.settled,
     })
+}
+
+/// `{"stage": .., "done": .., "total": ..}`: the scan's or the retrain's part of a status.
+pub fn progress_part_json(p: &Progress) -> Value {
+    json!({ "stage": p.stage, "done": p.done, "total": p.total })
 }
 
 /// One element of `files --json`.

@@ -8,4 +8,8 @@ mod generated {
 
 pub use generated::*;
 
+/// The encoded `FileDescriptorSet` of `motionmap.proto` (for gRPC server reflection).
+pub const FILE_DESCRIPTOR_SET: &[u8] =
+    include_bytes!(concat!(env!("OUT_DIR"), "/motionmap_descriptor.bin"));
+
 pub mod json;

@@ -69,7 +69,7 @@ struct Cli {
 #[derive(Debug, Subcommand)]
 enum Command {
     /// Show the daemon's and the index's state
-    Status,
+    Status(StatusArgs),
     /// List the archive's files with their indexing state and errors
     Files(FilesArgs),
     /// Train a new map generation in the background
@@ -88,6 +88,15 @@ enum Command {
     Trajectory(TrajectoryArgs),
     /// Print index events as they happen, one line each, until interrupted
     Watch,
+}
+
+#[derive(Debug, Args)]
+struct StatusArgs {
+    /// Wait until the archive is settled (first scan done, a due first map or a running
+    /// retrain trained), with a progress bar on a terminal; with --json, one JSON line per
+    /// change of the status
+    #[arg(long)]
+    wait: bool,
 }
 
 #[derive(Debug, Args)]
@@ -440,7 +449,8 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
     }
     let json = cli.json;
     match cli.command {
-        Command::Status => {
+        Command::Status(args) if args.wait => status_wait(&client, json).await,
+        Command::Status(_) => {
             let status = client.status().await?;
             emit_either(
                 json,
@@ -587,6 +597,66 @@ async fn retrain(client: &Client, json: bool, args: &RetrainArgs) -> anyhow::Res
     print(&result?)
 }
 
+/// `status --wait`: polls the status until it is settled; a bar of the scan's takes or the
+/// retrain's epochs on a terminal, JSON lines (one per change) with `--json`.
+async fn status_wait(client: &Client, json: bool) -> anyhow::Result<()> {
+    let bar = progress_bar();
+    let mut last: Option<Value> = None;
+    let result = async {
+        loop {
+            let status = client.status().await?;
+            if json {
+                let value = render::status_json(&status);
+                if last.as_ref() != Some(&value) {
+                    emit_json(&value)?;
+                    last = Some(value);
+                }
+            } else {
+                update_status_bar(&bar, &status);
+            }
+            if status.settled {
+                return Ok::<_, anyhow::Error>(status);
+            }
+            tokio::time::sleep(Duration::from_millis(200)).await;
+        }
+    }
+    .await;
+    bar.finish_and_clear();
+    let status = result?;
+    if json {
+        Ok(())
+    } else {
+        emit(&render::status_text(&status))
+    }
+}
+
+fn update_status_bar(bar: &ProgressBar, status: &motionmap_client::StatusReply) {
+    if bar.is_hidden() {
+        return;
+    }
+    let (part, unit) = match (&status.retrain, &status.scan) {
+        (Some(p), _) => (p, "epochs"),
+        (None, Some(p)) => (p, "takes"),
+        (None, None) => {
+            bar.set_message(if status.settled { "settled" } else { "waiting" });
+            return;
+        }
+    };
+    if part.total > 0 && bar.length() != Some(part.total) {
+        let template = format!(
+            "{{spinner}} {{msg:12}} [{{bar:32}}] {{pos}}/{{len}} {unit}  {{elapsed}}  eta {{eta}}"
+        );
+        let style = ProgressStyle::with_template(&template)
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> ");
+        bar.set_style(style);
+        bar.set_length(part.total);
+        bar.reset_eta();
+    }
+    bar.set_position(part.done);
+    bar.set_message(part.stage.clone());
+}
+
 /// A progress bar on stderr when it is a terminal, else a hidden one.
 fn progress_bar() -> ProgressBar {
     if !std::io::stderr().is_terminal() {
@@ -672,6 +742,18 @@ mod tests {
     }
 
     #[test]
+    fn status_waits_only_when_asked() {
+        let Command::Status(a) = parse(&["status", "--wait", "--json"]).unwrap().command else {
+            panic!("not status")
+        };
+        assert!(a.wait);
+        let Command::Status(a) = parse(&["status"]).unwrap().command else {
+            panic!("not status")
+        };
+        assert!(!a.wait);
+    }
+
+    #[test]
     fn json_and_server_go_before_or_after_the_command() {
         for args in [
             &["--json", "status"][..],
@@ -681,7 +763,7 @@ mod tests {
         ] {
             let cli = parse(args).unwrap();
             assert!(cli.json, "{args:?}");
-            assert!(matches!(cli.command, Command::Status));
+            assert!(matches!(cli.command, Command::Status(_)));
         }
         let cli = parse(&["files", "--server", "http://x:7"]).unwrap();
         assert_eq!(cli.server, "http://x:7");

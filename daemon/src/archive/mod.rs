@@ -18,6 +18,7 @@ pub use retrain::Progress;
 pub use state::{Generation, Serving};
 
 use crate::error::{Error, Result};
+use crate::metrics::Metrics;
 use crate::request::{Export, Page, Search};
 use crate::store::{FileRecord, FileState, GenerationRecord, Store};
 use motionmap_engine::index::{self, Index};
@@ -73,6 +74,17 @@ pub struct Status {
     pub grid: (usize, usize),
     pub staleness: u64,
     pub training: Option<Progress>,
+    /// The running full scan, if any.
+    pub scan: Option<ScanProgress>,
+    /// The watcher has nothing left to do and no retrain runs ([`Archive::set_settled`]).
+    pub settled: bool,
+}
+
+/// Progress of a full scan (a reconcile): takes looked at of those found.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ScanProgress {
+    pub done: u64,
+    pub total: u64,
 }
 
 /// Outcome of looking at one file.
@@ -137,6 +149,9 @@ pub struct Archive {
     defaults: TrainDefaults,
     events: broadcast::Sender<Event>,
     stop: AtomicBool,
+    scan: Mutex<Option<ScanProgress>>,
+    settled: AtomicBool,
+    metrics: Metrics,
 }
 
 impl Archive {
@@ -187,6 +202,9 @@ impl Archive {
             defaults,
             events,
             stop: AtomicBool::new(false),
+            scan: Mutex::new(None),
+            settled: AtomicBool::new(false),
+            metrics: Metrics::new(),
         }))
     }
 
@@ -231,6 +249,27 @@ impl Archive {
         self.emit(Event::ScanSettled);
     }
 
+    /// Whether the watcher has nothing left to do (set by the watcher: false when changes
+    /// arrive, true once they are applied and a first map due is trained). `status` reports
+    /// it as `settled` while no retrain runs.
+    pub fn set_settled(&self, settled: bool) {
+        self.settled.store(settled, Ordering::Relaxed);
+    }
+
+    /// The daemon's metrics.
+    pub fn metrics(&self) -> &Metrics {
+        &self.metrics
+    }
+
+    /// The Prometheus text exposition of the metrics, with the current state.
+    pub fn metrics_text(&self) -> String {
+        self.metrics.render(&self.status())
+    }
+
+    fn set_scan(&self, scan: Option<ScanProgress>) {
+        *self.scan.lock().unwrap_or_else(|e| e.into_inner()) = scan;
+    }
+
     /// True when indexed takes exist but no map does (the daemon then trains the first one).
     pub fn needs_first_map(&self) -> bool {
         let s = self.serving();
@@ -266,6 +305,8 @@ impl Archive {
         st.staleness = w.staleness;
         drop(w);
         st.training = self.training.lock().ok().and_then(|t| t.clone());
+        st.scan = *self.scan.lock().unwrap_or_else(|e| e.into_inner());
+        st.settled = self.settled.load(Ordering::Relaxed) && st.training.is_none();
         st
     }
 

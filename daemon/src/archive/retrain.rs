@@ -86,7 +86,10 @@ impl Archive {
                 epochs: 0,
             });
         }
+        let started = Instant::now();
         let result = self.retrain_stages(opts, progress);
+        self.metrics
+            .retrained(result.is_ok(), started.elapsed().as_secs_f64());
         *self.training.lock().unwrap_or_else(|e| e.into_inner()) = None;
         self.writer().during_training = None;
         result

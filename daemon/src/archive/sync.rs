@@ -44,12 +44,23 @@ impl Archive {
         all.extend(self.serving().files.keys().cloned());
         all.sort();
         all.dedup();
-        self.sync(&all)
+        self.set_scan(Some(super::ScanProgress {
+            done: 0,
+            total: all.len() as u64,
+        }));
+        let result = self.sync_tracked(&all, true);
+        self.set_scan(None);
+        result
     }
 
     /// Looks at the given takes (relative paths): new and changed ones are indexed, vanished
     /// ones removed — or renamed, when a new path holds a vanished take's exact content.
     pub fn sync(&self, rels: &[String]) -> Result<Vec<(String, Outcome)>> {
+        self.sync_tracked(rels, false)
+    }
+
+    /// [`Archive::sync`]; `track`: report the takes looked at as the scan's progress.
+    fn sync_tracked(&self, rels: &[String], track: bool) -> Result<Vec<(String, Outcome)>> {
         let (mut vanished, present): (Vec<String>, Vec<String>) = rels
             .iter()
             .cloned()
@@ -93,6 +104,12 @@ impl Archive {
                     batch.push((rel.as_str(), look));
                 }
                 out.extend(self.index_batch(batch)?);
+                if track {
+                    self.set_scan(Some(super::ScanProgress {
+                        done: out.len() as u64,
+                        total: rels.len() as u64,
+                    }));
+                }
             }
             Ok(())
         })?;

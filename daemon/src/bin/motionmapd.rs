@@ -133,6 +133,8 @@ async fn run() -> anyhow::Result<()> {
     let watch_cfg = watch::WatchConfig {
         settle: Duration::from_millis(cfg.settle_ms.unwrap_or(250)),
         auto_train: !cfg.no_auto_train,
+        poll: cfg.poll_interval(),
+        rescan: cfg.rescan_interval(),
         ..Default::default()
     };
     let watcher = watch::start(archive.clone(), watch_cfg).context("watching the archive")?;
@@ -162,9 +164,17 @@ async fn run() -> anyhow::Result<()> {
     if let Some(token) = &token {
         router = auth::protect(router, token.clone(), tls.is_some());
     }
+    let health = motionmap_daemon::service::standard::health(&archive);
+    let reflection_v1 =
+        motionmap_daemon::service::standard::reflection_v1().context("gRPC reflection")?;
+    let reflection_v1alpha =
+        motionmap_daemon::service::standard::reflection_v1alpha().context("gRPC reflection")?;
     let grpc_server = async {
         grpc_builder
             .add_service(service.clone().server())
+            .add_service(health)
+            .add_service(reflection_v1)
+            .add_service(reflection_v1alpha)
             .serve_with_incoming_shutdown(
                 tonic::transport::server::TcpIncoming::from(grpc).with_nodelay(Some(true)),
                 stopped(stop_rx.clone()),

@@ -32,6 +32,17 @@ pub fn status(s: &Status, root: &Path) -> pb::StatusReply {
         training: s.training.is_some(),
         archive: root.display().to_string(),
         version: env!("CARGO_PKG_VERSION").into(),
+        scan: s.scan.map(|p| pb::Progress {
+            stage: "scanning".into(),
+            done: p.done,
+            total: p.total,
+        }),
+        retrain: s.training.as_ref().map(|p| pb::Progress {
+            stage: p.stage.into(),
+            done: p.epoch as u64,
+            total: p.epochs as u64,
+        }),
+        settled: s.settled,
     }
 }
 

@@ -4,6 +4,7 @@
 //! use `?`.
 
 pub mod convert;
+pub mod standard;
 
 use crate::archive::Archive;
 use crate::error::{Error, off_thread};
@@ -11,6 +12,7 @@ use crate::request::{self, Export, Icon, MapPicture, Page, Retrain, Search, Traj
 use motionmap_proto as pb;
 use std::pin::Pin;
 use std::sync::Arc;
+use std::time::Instant;
 use tokio_stream::Stream;
 use tokio_stream::wrappers::ReceiverStream;
 use tonic::{Request, Response, Status};
@@ -63,6 +65,23 @@ impl Service {
         pb::motion_map_server::MotionMapServer::new(self)
             .max_decoding_message_size(MAX_REQUEST_BYTES)
             .max_encoding_message_size(64 * 1024 * 1024)
+    }
+
+    /// Counts a search-type call in the metrics (outcome `ok` or the gRPC code's name) and
+    /// passes its result on.
+    fn counted<T>(
+        &self,
+        rpc: &str,
+        started: Instant,
+        result: Result<T, Error>,
+    ) -> Result<T, Status> {
+        let result = result.map_err(Status::from);
+        let outcome = match &result {
+            Ok(_) => "ok".to_string(),
+            Err(s) => format!("{:?}", s.code()).to_lowercase(),
+        };
+        self.archive.metrics().searched(rpc, &outcome, started);
+        result
     }
 
     /// Runs `f` on the archive off the async threads.
@@ -166,9 +185,11 @@ impl pb::motion_map_server::MotionMap for Service {
         &self,
         req: Request<pb::ExpandKeyRequest>,
     ) -> Result<Response<pb::ExpandKeyReply>, Status> {
+        let started = Instant::now();
         let r = req.into_inner();
-        let threshold = request::threshold(r.threshold)?;
-        let nodes = self.archive.expand(r.generation, r.node, threshold)?;
+        let result = request::threshold(r.threshold)
+            .and_then(|threshold| self.archive.expand(r.generation, r.node, threshold));
+        let nodes = self.counted("ExpandKey", started, result)?;
         Ok(Response::new(pb::ExpandKeyReply { nodes }))
     }
 
@@ -176,8 +197,9 @@ impl pb::motion_map_server::MotionMap for Service {
         &self,
         req: Request<pb::LocateRequest>,
     ) -> Result<Response<pb::LocateReply>, Status> {
+        let started = Instant::now();
         let r = req.into_inner();
-        let located = self.archive.locate(&r.file, r.frame)?;
+        let located = self.counted("Locate", started, self.archive.locate(&r.file, r.frame))?;
         Ok(Response::new(convert::located(located)))
     }
 
@@ -194,8 +216,10 @@ impl pb::motion_map_server::MotionMap for Service {
         &self,
         req: Request<pb::SearchRequest>,
     ) -> Result<Response<pb::SearchReply>, Status> {
-        let search = Search::try_from(req.get_ref())?;
-        Ok(Response::new(convert::found(self.archive.search(&search)?)))
+        let started = Instant::now();
+        let result = Search::try_from(req.get_ref()).and_then(|s| self.archive.search(&s));
+        let found = self.counted("Search", started, result)?;
+        Ok(Response::new(convert::found(found)))
     }
 
     type ExportSegmentStream = BoxStream<pb::Chunk>;

@@ -1,0 +1,375 @@
+"""motionmap for Blender: search a motionmapd archive by posture and import segments.
+
+A panel in the 3D view's sidebar (N, tab "motionmap") connects to a server, shows the map's
+cluster icons (click one to add it as a key posture), can use the current frame of the
+selected armature as a key (an armature this add-on imported: it knows which take and frame
+it shows), lists the ranked results and imports a chosen segment as an action through
+Blender's BVH importer.
+
+Needs the `motionmap` Python client in Blender's Python: ``<blender python> -m pip install
+./client/python`` (see the README).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+
+import bpy
+import bpy.utils.previews
+from bpy.props import (
+    BoolProperty,
+    CollectionProperty,
+    FloatProperty,
+    IntProperty,
+    PointerProperty,
+    StringProperty,
+)
+
+bl_info = {
+    "name": "motionmap",
+    "author": "motionmap",
+    "version": (0, 1, 0),
+    "blender": (4, 2, 0),
+    "location": "3D View > Sidebar > motionmap",
+    "description": "Search a motionmapd motion-capture archive by posture and import segments",
+    "category": "Animation",
+}
+
+# Custom properties an imported armature carries: the take and first frame it shows.
+PROP_FILE = "motionmap_file"
+PROP_START = "motionmap_start"
+PROP_END = "motionmap_end"
+ICON_PREFIX = "motionmap_icon_"
+
+_previews = None  # bpy.utils.previews collection of the cluster icons (UI only)
+_clients: dict = {}
+
+
+def client_for(settings):
+    """The motionmap client for the scene's settings (one per server and token)."""
+    import motionmap
+
+    key = (settings.server, settings.token)
+    c = _clients.get(key)
+    if c is None:
+        c = motionmap.Client(settings.server, token=settings.token or None)
+        _clients[key] = c
+    return c
+
+
+def keys_of(settings) -> list[int]:
+    text = settings.keys.replace(",", " ").split()
+    try:
+        return [int(k) for k in text]
+    except ValueError as e:
+        raise ValueError(f"keys {settings.keys!r}: expected node numbers") from e
+
+
+class MotionMapResult(bpy.types.PropertyGroup):
+    file: StringProperty(name="File")
+    start: IntProperty(name="Start")
+    end: IntProperty(name="End")
+    score: FloatProperty(name="Score")
+    has_score: BoolProperty(name="Has score", default=False)
+
+
+class MotionMapIcon(bpy.types.PropertyGroup):
+    node: IntProperty(name="Node")
+    label: IntProperty(name="Cluster")
+    image: StringProperty(name="Image")
+
+
+class MotionMapSettings(bpy.types.PropertyGroup):
+    server: StringProperty(name="Server", default="127.0.0.1:50051")
+    token: StringProperty(name="Token", subtype="PASSWORD")
+    connected: BoolProperty(name="Connected", default=False)
+    generation: IntProperty(name="Generation")
+    message: StringProperty(name="Message")
+    keys: StringProperty(name="Keys", description="Key postures: map node numbers, in order")
+    threshold: FloatProperty(name="Threshold", default=0.0, min=0.0)
+    limit: IntProperty(name="Limit", default=50, min=1, max=10000)
+    mirror: BoolProperty(name="Mirror", default=False)
+    icons: CollectionProperty(type=MotionMapIcon)
+    results: CollectionProperty(type=MotionMapResult)
+    result_index: IntProperty(name="Result", default=0)
+
+
+def _report_error(op, settings, e) -> set:
+    settings.message = str(e)
+    op.report({"ERROR"}, str(e))
+    return {"CANCELLED"}
+
+
+class MOTIONMAP_OT_connect(bpy.types.Operator):
+    """Connect to the server and load the map's cluster icons"""
+
+    bl_idname = "motionmap.connect"
+    bl_label = "Connect"
+
+    size: IntProperty(name="Icon size", default=96, min=16, max=512)
+
+    def execute(self, context):
+        global _previews
+        s = context.scene.motionmap
+        _clients.clear()
+        try:
+            c = client_for(s)
+            status = c.status()
+            m = c.map()
+            s.icons.clear()
+            folder = tempfile.mkdtemp(prefix="motionmap-icons-")
+            if _previews is None:
+                try:
+                    _previews = bpy.utils.previews.new()
+                except Exception:  # background mode without previews
+                    _previews = None
+            for cluster in m.clusters:
+                png = c.icon(cluster.icon_node, size=self.size, generation=m.generation)
+                name = f"{ICON_PREFIX}{cluster.icon_node}"
+                path = os.path.join(folder, f"{name}.png")
+                with open(path, "wb") as f:
+                    f.write(png)
+                old = bpy.data.images.get(name)
+                if old is not None:
+                    bpy.data.images.remove(old)
+                image = bpy.data.images.load(path)
+                image.name = name
+                image.pack()
+                if _previews is not None and name not in _previews:
+                    _previews.load(name, path, "IMAGE")
+                icon = s.icons.add()
+                icon.node, icon.label, icon.image = cluster.icon_node, cluster.label, name
+        except Exception as e:
+            s.connected = False
+            return _report_error(self, s, e)
+        s.connected = True
+        s.generation = status.generation
+        s.message = (
+            f"{status.files_indexed} takes, generation {status.generation}, "
+            f"{len(s.icons)} clusters"
+        )
+        return {"FINISHED"}
+
+
+class MOTIONMAP_OT_add_key(bpy.types.Operator):
+    """Add a map node as the next key posture"""
+
+    bl_idname = "motionmap.add_key"
+    bl_label = "Add key"
+
+    node: IntProperty(name="Node", min=0)
+
+    def execute(self, context):
+        s = context.scene.motionmap
+        s.keys = " ".join([*s.keys.split(), str(self.node)])
+        return {"FINISHED"}
+
+
+class MOTIONMAP_OT_clear_keys(bpy.types.Operator):
+    """Forget the key postures"""
+
+    bl_idname = "motionmap.clear_keys"
+    bl_label = "Clear keys"
+
+    def execute(self, context):
+        context.scene.motionmap.keys = ""
+        return {"FINISHED"}
+
+
+def _armature(context):
+    obj = context.active_object
+    if obj is not None and obj.type == "ARMATURE":
+        return obj
+    for obj in context.selected_objects:
+        if obj.type == "ARMATURE":
+            return obj
+    return None
+
+
+class MOTIONMAP_OT_key_from_pose(bpy.types.Operator):
+    """Use the selected armature's posture at the current frame as the next key (the
+    armature must be one this add-on imported, so the take and frame are known)"""
+
+    bl_idname = "motionmap.key_from_pose"
+    bl_label = "Current pose as key"
+
+    def execute(self, context):
+        s = context.scene.motionmap
+        arm = _armature(context)
+        if arm is None:
+            return _report_error(self, s, "select an armature")
+        if PROP_FILE not in arm:
+            return _report_error(
+                self,
+                s,
+                f"{arm.name} was not imported from motionmap: import a segment first "
+                "(its take and frames are needed to locate the posture)",
+            )
+        action = arm.animation_data.action if arm.animation_data else None
+        first = int(action.frame_range[0]) if action else context.scene.frame_start
+        frame = int(arm[PROP_START]) + context.scene.frame_current - first
+        frame = max(int(arm[PROP_START]), min(int(arm[PROP_END]), frame))
+        try:
+            located = client_for(s).locate(arm[PROP_FILE], frame)
+        except Exception as e:
+            return _report_error(self, s, e)
+        s.keys = " ".join([*s.keys.split(), str(located.node)])
+        s.message = f"key: node {located.node} ({arm[PROP_FILE]} frame {frame})"
+        return {"FINISHED"}
+
+
+class MOTIONMAP_OT_search(bpy.types.Operator):
+    """Find segments passing through the key postures in order"""
+
+    bl_idname = "motionmap.search"
+    bl_label = "Search"
+
+    def execute(self, context):
+        s = context.scene.motionmap
+        try:
+            keys = keys_of(s)
+            if not keys:
+                raise ValueError("no key postures: click an icon or use the current pose")
+            r = client_for(s).search(
+                keys,
+                threshold=s.threshold,
+                limit=s.limit,
+                mirror=s.mirror,
+                generation=s.generation,
+            )
+        except Exception as e:
+            return _report_error(self, s, e)
+        s.results.clear()
+        for seg in r.segments:
+            item = s.results.add()
+            item.file, item.start, item.end = seg.file, seg.start, seg.end
+            if seg.score is not None:
+                item.score, item.has_score = seg.score, True
+        s.result_index = 0
+        s.message = f"{r.total} segments in {r.files} takes (showing {len(r.segments)})"
+        return {"FINISHED"}
+
+
+class MOTIONMAP_OT_import_segment(bpy.types.Operator):
+    """Import the chosen segment as an action (through Blender's BVH importer)"""
+
+    bl_idname = "motionmap.import_segment"
+    bl_label = "Import segment"
+
+    index: IntProperty(name="Result", default=-1, description="-1: the selected result")
+
+    def execute(self, context):
+        s = context.scene.motionmap
+        i = s.result_index if self.index < 0 else self.index
+        if not 0 <= i < len(s.results):
+            return _report_error(self, s, "no result chosen: search first")
+        item = s.results[i]
+        try:
+            bvh = client_for(s).export(item.file, item.start, item.end)
+        except Exception as e:
+            return _report_error(self, s, e)
+        stem = os.path.splitext(os.path.basename(item.file))[0]
+        name = f"{stem}_{item.start}-{item.end}"
+        path = os.path.join(tempfile.mkdtemp(prefix="motionmap-"), f"{name}.bvh")
+        with open(path, "wb") as f:
+            f.write(bvh)
+        before = set(bpy.data.objects)
+        result = bpy.ops.import_anim.bvh(
+            filepath=path,
+            frame_start=context.scene.frame_current,
+            use_fps_scale=False,
+            update_scene_fps=False,
+            update_scene_duration=False,
+        )
+        if "FINISHED" not in result:
+            return _report_error(self, s, f"the BVH importer failed on {path}")
+        new = [o for o in bpy.data.objects if o not in before and o.type == "ARMATURE"]
+        if not new:
+            return _report_error(self, s, "the BVH importer created no armature")
+        arm = new[0]
+        arm.name = name
+        arm[PROP_FILE], arm[PROP_START], arm[PROP_END] = item.file, item.start, item.end
+        if arm.animation_data and arm.animation_data.action:
+            arm.animation_data.action.name = name
+        s.message = f"imported {name}"
+        return {"FINISHED"}
+
+
+class MOTIONMAP_UL_results(bpy.types.UIList):
+    def draw_item(self, context, layout, data, item, icon, active_data, active_prop, index=0):
+        text = f"{item.file}  {item.start}-{item.end}"
+        if item.has_score:
+            text += f"  ({item.score:.3f})"
+        layout.label(text=text)
+
+
+class MOTIONMAP_PT_panel(bpy.types.Panel):
+    bl_label = "motionmap"
+    bl_idname = "MOTIONMAP_PT_panel"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "motionmap"
+
+    def draw(self, context):
+        s = context.scene.motionmap
+        col = self.layout.column()
+        col.prop(s, "server")
+        col.prop(s, "token")
+        col.operator(MOTIONMAP_OT_connect.bl_idname)
+        if s.message:
+            col.label(text=s.message)
+        if not s.connected:
+            return
+        grid = col.grid_flow(columns=4, even_columns=True)
+        for icon in s.icons:
+            cell = grid.column()
+            if _previews is not None and icon.image in _previews:
+                cell.template_icon(icon_value=_previews[icon.image].icon_id, scale=3.0)
+            op = cell.operator(MOTIONMAP_OT_add_key.bl_idname, text=str(icon.node))
+            op.node = icon.node
+        row = col.row()
+        row.prop(s, "keys")
+        row.operator(MOTIONMAP_OT_clear_keys.bl_idname, text="", icon="X")
+        col.operator(MOTIONMAP_OT_key_from_pose.bl_idname, icon="ARMATURE_DATA")
+        row = col.row()
+        row.prop(s, "threshold")
+        row.prop(s, "limit")
+        col.prop(s, "mirror")
+        col.operator(MOTIONMAP_OT_search.bl_idname, icon="VIEWZOOM")
+        col.template_list("MOTIONMAP_UL_results", "", s, "results", s, "result_index")
+        col.operator(MOTIONMAP_OT_import_segment.bl_idname, icon="IMPORT")
+
+
+CLASSES = (
+    MotionMapResult,
+    MotionMapIcon,
+    MotionMapSettings,
+    MOTIONMAP_OT_connect,
+    MOTIONMAP_OT_add_key,
+    MOTIONMAP_OT_clear_keys,
+    MOTIONMAP_OT_key_from_pose,
+    MOTIONMAP_OT_search,
+    MOTIONMAP_OT_import_segment,
+    MOTIONMAP_UL_results,
+    MOTIONMAP_PT_panel,
+)
+
+
+def register():
+    for cls in CLASSES:
+        bpy.utils.register_class(cls)
+    bpy.types.Scene.motionmap = PointerProperty(type=MotionMapSettings)
+
+
+def unregister():
+    global _previews
+    del bpy.types.Scene.motionmap
+    for cls in reversed(CLASSES):
+        bpy.utils.unregister_class(cls)
+    if _previews is not None:
+        bpy.utils.previews.remove(_previews)
+        _previews = None
+    for c in _clients.values():
+        c.close()
+    _clients.clear()

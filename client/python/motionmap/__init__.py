@@ -1,0 +1,45 @@
+"""motionmap: the Python client of motionmapd (search motion-capture takes by posture).
+
+    import motionmap
+    with motionmap.Client("127.0.0.1:50051") as mm:
+        print(mm.status().files_indexed)
+        node = mm.locate("walk.bvh", 40).node
+        hits = mm.search([node], threshold=1.0, limit=10)
+        bvh = mm.export(hits.segments[0].file, hits.segments[0].start, hits.segments[0].end)
+"""
+
+from .client import (
+    DEFAULT_SERVER,
+    Client,
+    Cluster,
+    Event,
+    File,
+    Grid,
+    Located,
+    MapInfo,
+    MotionMapError,
+    Progress,
+    RetrainProgress,
+    SearchResult,
+    Segment,
+    Status,
+    as_dict,
+)
+
+__all__ = [
+    "DEFAULT_SERVER",
+    "Client",
+    "Cluster",
+    "Event",
+    "File",
+    "Grid",
+    "Located",
+    "MapInfo",
+    "MotionMapError",
+    "Progress",
+    "RetrainProgress",
+    "SearchResult",
+    "Segment",
+    "Status",
+    "as_dict",
+]

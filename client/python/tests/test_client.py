@@ -1,0 +1,121 @@
+"""The Python client against a real motionmapd: status, files, locate, search, export,
+errors (a wrong token, a stale generation, an unknown file), retrain and watch."""
+
+from __future__ import annotations
+
+import pathlib
+import re
+import subprocess
+import sys
+
+import grpc
+import pytest
+
+import motionmap
+from conftest import TOKEN
+
+
+def test_status_has_the_cli_json_fields(client):
+    s = client.status()
+    assert s.files_indexed == 24 and s.files_failed == 0
+    assert s.frames > 0 and s.samples > 0 and s.generation >= 1
+    assert s.grid.nx > 0 and s.grid.ny > 0
+    assert s.settled and s.scan is None and s.retrain is None
+    d = motionmap.as_dict(s)
+    for key in ("files_indexed", "files_pending", "files_failed", "frames", "samples",
+                "generation", "grid", "staleness", "training", "archive", "version",
+                "scan", "retrain", "settled"):
+        assert key in d, key
+
+
+def test_files_are_paged_and_filtered(client):
+    files = client.files()
+    assert len(files) == 24
+    assert [f.path for f in files] == sorted(f.path for f in files)
+    assert all(f.state == "indexed" and f.error is None and f.frames > 0 for f in files)
+    assert len(client.files(limit=5)) == 5
+    name = files[3].path
+    assert [f.path for f in client.files(filter=name)] == [name]
+
+
+def test_search_finds_the_located_frame_and_exports_it(client):
+    take = client.files()[0]
+    located = client.locate(take.path, 10)
+    assert located.generation == client.status().generation
+    result = client.search([located.node], threshold=0.0, limit=500)
+    assert result.total >= len(result.segments) >= 1
+    assert result.generation == located.generation
+    assert any(s.file == take.path and s.start <= 10 <= s.end for s in result.segments), result
+    assert result.expanded and located.node in result.expanded[0]
+    limited = client.search([located.node], limit=1)
+    assert len(limited.segments) == 1 and limited.total == result.total
+
+    seg = result.segments[0]
+    bvh = client.export(seg.file, seg.start, seg.end)
+    text = bvh.decode()
+    assert text.startswith("HIERARCHY")
+    frames = int(re.search(r"Frames:\s*(\d+)", text).group(1))
+    assert frames == seg.end - seg.start + 1
+
+
+def test_errors_carry_the_grpc_code_and_message(client):
+    with pytest.raises(motionmap.MotionMapError) as e:
+        client.locate("no/such/take.bvh", 0)
+    assert e.value.code == grpc.StatusCode.NOT_FOUND
+    assert "no/such/take.bvh" in e.value.message
+    with pytest.raises(motionmap.MotionMapError) as e:
+        client.export(client.files()[0].path, 5, 2)
+    assert e.value.code == grpc.StatusCode.INVALID_ARGUMENT
+    with pytest.raises(ValueError):
+        motionmap.Client("ftp://host:1")
+
+
+def test_stale_generation_after_a_retrain(client):
+    before = client.status().generation
+    node = client.locate(client.files()[0].path, 0).node
+    seen = []
+    done = client.retrain(epochs=20, progress=seen.append)
+    assert done.done and done.generation == before + 1
+    assert any(p.stage for p in seen)
+    with pytest.raises(motionmap.MotionMapError) as e:
+        client.search([node], generation=before)
+    assert e.value.code == grpc.StatusCode.FAILED_PRECONDITION
+    assert str(before + 1) in e.value.message, e.value.message
+    assert client.search([node], generation=before + 1).generation == before + 1
+
+
+def test_watch_reports_a_generation(client):
+    events = client.watch()
+    client.retrain(epochs=10, wait=False)
+    for e in events:
+        if e.kind == "generation":
+            assert e.generation == client.status().generation
+            break
+    events.close()
+
+
+def test_wrong_token_is_unauthenticated(team_daemon):
+    for token in (None, "wrong-token"):
+        with motionmap.Client(team_daemon.target, token=token) as c:
+            with pytest.raises(motionmap.MotionMapError) as e:
+                c.status()
+            assert e.value.code == grpc.StatusCode.UNAUTHENTICATED
+            assert "token" in e.value.message
+    with motionmap.Client(team_daemon.target, token=TOKEN) as c:
+        assert c.status().files_indexed == 24
+
+
+def test_mirror_is_refused_without_the_protocol_field(client):
+    node = client.locate(client.files()[0].path, 0).node
+    if "mirror" in motionmap.client.pb.SearchRequest.DESCRIPTOR.fields_by_name:
+        assert client.search([node], mirror=True).total >= 1
+    else:
+        with pytest.raises(motionmap.MotionMapError) as e:
+            client.search([node], mirror=True)
+        assert e.value.code == grpc.StatusCode.UNIMPLEMENTED
+
+
+def test_stubs_are_current():
+    script = pathlib.Path(__file__).resolve().parents[1] / "scripts/regenerate.py"
+    r = subprocess.run([sys.executable, str(script), "--check"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr

@@ -11,6 +11,12 @@
 //!   every trained codebook as `mm_<trainer>_<workload>.npy` and prints one JSON line per
 //!   training (also written to `OUT_DIR/motionmap.jsonl`).
 //!
+//! - `cargo run --release --example som_peers -- bmu OUT_DIR` maps the shared takes' frames,
+//!   repeated to [`BMU_FRAMES`], onto the trained paper-workload map with the BMU kernel
+//!   (median of `PEERS_REPEATS`), writes `bmu_frames.npy`, `bmu_map.npy` and motionmap's nodes
+//!   `bmu_motionmap.npy`, and prints one JSON line (also `OUT_DIR/bmu.json`); `peers.py` then
+//!   times numpy/OpenBLAS on the same arrays and checks that the nodes agree.
+//!
 //! All arrays are little-endian float32 `.npy` (format 1.0, C order).
 
 use motionmap_engine::map::Map;
@@ -21,6 +27,10 @@ use serde_json::json;
 use std::io::Write;
 use std::path::Path;
 use std::time::Instant;
+
+/// Frames of the BMU comparison: the shared takes' 31,914 repeated 12 times (about the
+/// 384,931 frames of PEERS.md's numpy figure).
+const BMU_FRAMES: usize = 382_968;
 
 /// The paper's sample count (Sakamoto et al.: 436 samples on a 21 × 21 map).
 const TARGET_SAMPLES: usize = 436;
@@ -58,8 +68,9 @@ fn main() {
     match args.as_slice() {
         [cmd, dir] if cmd == "export" => export(Path::new(dir)),
         [cmd, dir] if cmd == "train" => train(Path::new(dir)),
+        [cmd, dir] if cmd == "bmu" => bmu(Path::new(dir)),
         _ => {
-            eprintln!("usage: som_peers export OUT_DIR | som_peers train OUT_DIR");
+            eprintln!("usage: som_peers export|train|bmu OUT_DIR");
             std::process::exit(2);
         }
     }
@@ -151,6 +162,7 @@ fn train(dir: &Path) {
         // (label, trainer, init, threads): threads = None is rayon's default pool.
         let mut jobs = vec![
             ("online", Trainer::Online, Init::Pca, None),
+            ("online", Trainer::Online, Init::Pca, Some(1)),
             ("batch", Trainer::Batch, Init::Pca, None),
             ("batch", Trainer::Batch, Init::Pca, Some(1)),
         ];
@@ -189,9 +201,10 @@ fn train(dir: &Path) {
                 map = Some(m);
             }
             let map = map.unwrap();
+            // The online trainer splits the map between two threads when it has them.
             let threads_used = match (trainer, threads) {
-                (Trainer::Online, _) => 1,
                 (_, Some(t)) => t,
+                (Trainer::Online, None) => rayon::current_num_threads().min(2),
                 (_, None) => rayon::current_num_threads(),
             };
             let codebook = format!("mm_{label}_{}t_{}.npy", threads_used, w.name);
@@ -213,6 +226,61 @@ fn train(dir: &Path) {
             writeln!(log, "{line}").unwrap();
         }
     }
+}
+
+/// The BMU kernel on the shared frames (repeated to [`BMU_FRAMES`]) and the trained paper
+/// map, timed; the arrays go to `dir` for numpy to map the same frames.
+fn bmu(dir: &Path) {
+    let repeats: usize = std::env::var("PEERS_REPEATS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(3)
+        .max(1);
+    let (shape, frames) = read_npy(&dir.join("frames.npy"));
+    let dim = shape[1];
+    let frames: Vec<f32> = frames
+        .iter()
+        .copied()
+        .cycle()
+        .take(BMU_FRAMES / shape[0] * shape[0] * dim)
+        .collect();
+    let n = frames.len() / dim;
+    let codebook = dir.join("mm_online_2t_paper.npy");
+    let codebook = if codebook.exists() {
+        codebook
+    } else {
+        dir.join("init_paper.npy")
+    };
+    let (mshape, nodes) = read_npy(&codebook);
+    let map = Map {
+        nx: mshape[1],
+        ny: mshape[0],
+        dim,
+        nodes,
+    };
+    let searcher = motionmap_engine::bmu::BmuSearcher::new(&map);
+    let mut times = Vec::new();
+    let mut out = Vec::new();
+    for _ in 0..repeats {
+        let t = Instant::now();
+        out = searcher.bmus(&frames);
+        times.push(t.elapsed().as_secs_f64());
+    }
+    write_npy(&dir.join("bmu_frames.npy"), &[n, dim], &frames);
+    write_npy(&dir.join("bmu_map.npy"), &mshape, &map.nodes);
+    let as_f32: Vec<f32> = out.iter().map(|&v| v as f32).collect();
+    write_npy(&dir.join("bmu_motionmap.npy"), &[n], &as_f32);
+    let line = json!({
+        "frames": n,
+        "nodes": map.len(),
+        "dim": dim,
+        "threads": rayon::current_num_threads(),
+        "wall_s": median(&times),
+        "runs_s": times,
+        "codebook": codebook.file_name().unwrap().to_string_lossy(),
+    });
+    println!("{line}");
+    std::fs::write(dir.join("bmu.json"), line.to_string()).unwrap();
 }
 
 /// CPU time of this process so far (all its threads, the rayon pools' included), from the

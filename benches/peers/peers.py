@@ -6,6 +6,9 @@ motionmap's trainings from `som_peers train`.
                                        the markdown table
     python peers.py one PEER WORKLOAD OUT_DIR REPEATS
                                        one peer on one workload (the child; prints JSON)
+    python peers.py bmu OUT_DIR REPEATS
+                                       numpy/OpenBLAS best-matching units of the frames
+                                       `som_peers bmu` mapped (the child; prints JSON)
 
 Every trainer starts from the same map (`init_<workload>.npy`: motionmap's PCA start) and
 every trained codebook, motionmap's included, is scored by `errors()` below, so the QE and
@@ -136,6 +139,62 @@ def one(peer, workload, out_dir, repeats):
                       "finite": bool(np.isfinite(cb).all()), "codebook": name}))
 
 
+def bmu_numpy(out_dir, repeats):
+    """The best node of every frame of bmu_frames.npy on bmu_map.npy the way numpy users
+    write it: float32, ||w||^2 - 2 x.w^T through OpenBLAS's sgemm, argmin, in chunks of
+    16,384 frames (the full distance matrix would not fit in cache or memory)."""
+    x = np.load(os.path.join(out_dir, "bmu_frames.npy"))
+    cb = np.load(os.path.join(out_dir, "bmu_map.npy"))
+    w = cb.reshape(-1, cb.shape[-1]).astype(np.float32)
+    ww = np.einsum("ij,ij->i", w, w)
+    times, cpu, nodes = [], [], None
+    for _ in range(repeats):
+        t, c = time.perf_counter(), time.process_time()
+        out = np.empty(len(x), dtype=np.int64)
+        for lo in range(0, len(x), 16384):
+            out[lo:lo + 16384] = np.argmin(ww[None, :] - 2.0 * (x[lo:lo + 16384] @ w.T), axis=1)
+        times.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
+        nodes = out
+    mine = np.load(os.path.join(out_dir, "bmu_motionmap.npy")).astype(np.int64)
+    # Where they differ, are the two nodes equally near (a tie or a rounding-level gap)?
+    diff = np.nonzero(mine != nodes)[0]
+    gap = 0.0
+    if len(diff):
+        d_m = ((x[diff] - w[mine[diff]]) ** 2).sum(axis=1)
+        d_n = ((x[diff] - w[nodes[diff]]) ** 2).sum(axis=1)
+        gap = float(np.max(np.abs(d_m - d_n) / np.maximum(d_n, 1e-12)))
+    print(json.dumps({"frames": int(len(x)), "wall_s": statistics.median(times),
+                      "runs_s": times, "cpu_s": statistics.median(cpu),
+                      "threads": int(os.environ.get("OPENBLAS_NUM_THREADS", "0")),
+                      "agree": float(1.0 - len(diff) / len(x)), "worst_rel_gap": gap}))
+
+
+def bmu_table(out_dir):
+    """The BMU comparison's lines: motionmap's kernel against numpy on 1 and 2 threads."""
+    mm = json.load(open(os.path.join(out_dir, "bmu.json")))
+    lines = [f"**BMU**: {mm['frames']:,} frames × {mm['dim']} on the trained "
+             f"{mm['nodes']}-node paper map (`{mm['codebook']}`)", "",
+             "| mapper | threads | wall (s) | frames/s | ÷ motionmap | nodes equal to motionmap's |",
+             "|---|---|---|---|---|---|",
+             f"| motionmap BmuSearcher | {mm['threads']} | {mm['wall_s']:.3f} "
+             f"| {mm['frames'] / mm['wall_s'] / 1e6:.2f} M | 1.00× | – |"]
+    for threads in (2, 1):
+        env = dict(os.environ)
+        env["OPENBLAS_NUM_THREADS"] = str(threads)
+        env["OMP_NUM_THREADS"] = str(threads)
+        print(f"# numpy BMU, {threads} thread(s) ...", file=sys.stderr, flush=True)
+        out = subprocess.run([sys.executable, os.path.abspath(__file__), "bmu", out_dir,
+                              os.environ.get("PEERS_REPEATS", "3")],
+                             env=env, check=True, capture_output=True, text=True)
+        r = json.loads(out.stdout.strip().splitlines()[-1])
+        lines.append(f"| numpy {np.__version__} + OpenBLAS, float32 | {threads} "
+                     f"| {r['wall_s']:.3f} | {r['frames'] / r['wall_s'] / 1e6:.2f} M "
+                     f"| {r['wall_s'] / mm['wall_s']:.2f}× | {r['agree']:.5f} "
+                     f"(worst relative gap {r['worst_rel_gap']:.1e}) |")
+    return lines
+
+
 # --- the driver ---
 
 LABELS = {
@@ -244,6 +303,9 @@ def table(out_dir):
                          f"| {r['wall_s'] / on:.2f}× | {r['wall_s'] / ba:.2f}× "
                          f"| {r['qe']:.4f} | {r['te']:.4f} |")
         lines.append("")
+    if os.path.exists(os.path.join(out_dir, "bmu.json")):
+        lines.extend(bmu_table(out_dir))
+        lines.append("")
     lines.append(f"QE/TE of every row computed by `peers.py errors()` (numpy, float64) on the "
                  f"trained codebook; motionmap's own `som::quantization_error` / "
                  f"`topographic_error` agree to {worst_own:.1e} (largest relative QE or "
@@ -259,6 +321,8 @@ def main():
         table(sys.argv[2])
     elif len(sys.argv) == 6 and sys.argv[1] == "one":
         one(sys.argv[2], sys.argv[3], sys.argv[4], int(sys.argv[5]))
+    elif len(sys.argv) == 4 and sys.argv[1] == "bmu":
+        bmu_numpy(sys.argv[2], int(sys.argv[3]))
     else:
         raise SystemExit(__doc__)
 

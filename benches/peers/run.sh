@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# motionmap's SOM trainers against MiniSom and somoclu on the same vectors, in one run.
+# motionmap's SOM trainers against MiniSom and somoclu, and its BMU kernel against
+# numpy/OpenBLAS, on the same vectors, in one run.
 # Not part of CI. Usage: bash benches/peers/run.sh
 #
 # Environment (all optional):
@@ -30,6 +31,7 @@ cd "$root"
 cargo build --release --example som_peers >&2
 cargo run --quiet --release --example som_peers -- export "$out" >&2
 cargo run --quiet --release --example som_peers -- train "$out" >&2
+cargo run --quiet --release --example som_peers -- bmu "$out" >&2
 
 # 3. The peers, then the table of all. OPENBLAS_CORETYPE / OPENBLAS_L2_SIZE, where the
 # machine sets them, hold back a current OpenBLAS: they are unset for this command only

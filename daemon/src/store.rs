@@ -153,7 +153,7 @@ pub enum Change<'a> {
 /// A new generation to commit, with every file's nodes on it.
 pub struct NewGeneration<'a> {
     pub record: &'a GenerationRecord,
-    pub bmus: &'a [(u32, Vec<u32>)],
+    pub bmus: &'a [(u32, &'a [u32])],
     /// A re-selected sample set (with its ε) replacing the stored one.
     pub samples: Option<(f32, &'a [SampleRow<'a>])>,
 }
@@ -864,7 +864,7 @@ mod tests {
         assert_eq!(store.vectors(1).unwrap(), vb);
 
         let g = generation(1);
-        let bmus = vec![(0, vec![0, 0, 1, 1]), (1, vec![3, 3, 3, 2])];
+        let bmus: Vec<(u32, &[u32])> = vec![(0, &[0, 0, 1, 1]), (1, &[3, 3, 3, 2])];
         store
             .commit_generation(&NewGeneration {
                 record: &g,
@@ -874,7 +874,8 @@ mod tests {
             .unwrap();
         let snap = store.load().unwrap();
         assert_eq!(snap.generation.as_ref(), Some(&g));
-        assert_eq!(snap.bmus, bmus);
+        let want: Vec<(u32, Vec<u32>)> = bmus.iter().map(|(f, b)| (*f, b.to_vec())).collect();
+        assert_eq!(snap.bmus, want);
         let mut runs = snap.runs.clone();
         runs.sort();
         assert_eq!(
@@ -955,7 +956,7 @@ mod tests {
         store
             .commit_generation(&NewGeneration {
                 record: &g2,
-                bmus: &[(1, vec![0, 1])],
+                bmus: &[(1, &[0, 1])],
                 samples: Some((0.25, &new_samples)),
             })
             .unwrap();

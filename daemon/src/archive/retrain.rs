@@ -14,6 +14,8 @@ use motionmap_engine::map::Map;
 use motionmap_engine::samples::{self, SampleSet, Source};
 use motionmap_engine::som::{self, TrainConfig};
 use motionmap_engine::{cluster, pose};
+use std::collections::HashMap;
+use std::sync::Arc;
 use std::time::Instant;
 
 /// Progress of a retrain.
@@ -138,12 +140,12 @@ impl Archive {
     /// The current sample set, and a re-selection over every indexed take when the request
     /// (or a first map) asks for a target count.
     fn training_samples(&self, opts: &Retrain) -> Result<(Option<SampleSet>, Option<SampleSet>)> {
-        let (current, ids) = {
+        let (current, takes) = {
             let mut w = self.writer();
             w.during_training = Some(Vec::new());
-            (w.samples.clone(), self.serving().indexed_ids())
+            (w.samples.clone(), self.serving().distinct_indexed())
         };
-        if ids.is_empty() {
+        if takes.firsts.is_empty() {
             return Err(Error::Busy("no indexed takes to train on".into()));
         }
         let target = match (opts.target_samples, &current) {
@@ -155,15 +157,10 @@ impl Archive {
         let Some(target) = target else {
             return Ok((current, None));
         };
-        let frames: usize = {
-            let s = self.serving();
-            ids.iter()
-                .filter_map(|id| s.paths.get(id).and_then(|p| s.files.get(p)))
-                .map(|f| f.frames as usize)
-                .sum()
-        };
+        // Copies add no samples: the search and the selection see each content once.
+        let frames = takes.frames;
         let target = target.unwrap_or_else(|| samples::default_target(frames));
-        let takes = StoredTakes::new(&self.store, ids);
+        let takes = StoredTakes::new(&self.store, takes.firsts);
         let eps = samples::eps_for_target_streamed(pose::DIM, frames, &takes, target);
         let set = samples::select_streamed(pose::DIM, eps, &takes);
         takes.check()?;
@@ -244,11 +241,18 @@ impl Archive {
         };
         let nodes_started = Instant::now();
         let searcher = BmuSearcher::new(&trained.map);
-        let mut bmus: Vec<(u32, Vec<u32>)> = Vec::new();
-        let ids = self.serving().indexed_ids();
-        self.store.visit_vectors(&ids, &mut |id, vectors| {
-            bmus.push((id, searcher.bmus(vectors)));
-        })?;
+        // Each content is mapped once; its copies share the nodes.
+        let takes = self.serving().distinct_indexed();
+        let mut nodes: HashMap<u32, Arc<[u32]>> = HashMap::with_capacity(takes.firsts.len());
+        self.store
+            .visit_vectors(&takes.firsts, &mut |id, vectors| {
+                nodes.insert(id, searcher.bmus(vectors).into());
+            })?;
+        let bmus: Vec<(u32, Arc<[u32]>)> = takes
+            .all
+            .iter()
+            .map(|(id, first)| (*id, nodes[first].clone()))
+            .collect();
         let nodes_s = nodes_started.elapsed().as_secs_f64();
         let id = self.serving().generation.as_ref().map_or(1, |g| g.id() + 1);
         let record = GenerationRecord {
@@ -269,19 +273,21 @@ impl Archive {
                 .zip(s.vectors().chunks_exact(pose::DIM))
                 .collect()
         });
+        let bmu_rows: Vec<(u32, &[u32])> = bmus.iter().map(|(f, b)| (*f, &b[..])).collect();
         self.store.commit_generation(&NewGeneration {
             record: &record,
-            bmus: &bmus,
+            bmus: &bmu_rows,
             samples: new_set
                 .as_ref()
                 .zip(sample_rows.as_deref())
                 .map(|(s, rows)| (s.eps(), rows)),
         })?;
+        drop(bmu_rows);
         let mut index = Index::new(record.map.len());
         for (file, nodes) in &bmus {
             index.add_file(*file, nodes);
         }
-        let bmus = bmus.into_iter().map(|(f, b)| (f, b.into())).collect();
+        let bmus = bmus.into_iter().collect();
         let generation = Generation::new(record.clone(), bmus, index);
         if let Some(set) = new_set {
             w.samples = Some(set);

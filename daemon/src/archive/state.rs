@@ -148,6 +148,39 @@ impl Serving {
             .map(|f| f.id)
             .collect()
     }
+
+    /// The indexed takes by content: real archives repeat themselves (copies, re-exports),
+    /// and takes of equal content have equal posture vectors, so they add no samples after
+    /// the first (every frame of a copy is within ε of what its original left) and land on
+    /// the same nodes.
+    pub fn distinct_indexed(&self) -> Distinct {
+        let mut first: HashMap<(u64, u64, u32), u32> = HashMap::new();
+        let mut d = Distinct::default();
+        for f in self
+            .files
+            .values()
+            .filter(|f| f.state == FileState::Indexed)
+        {
+            let rep = *first.entry((f.hash, f.size, f.frames)).or_insert_with(|| {
+                d.firsts.push(f.id);
+                d.frames += f.frames as usize;
+                f.id
+            });
+            d.all.push((f.id, rep));
+        }
+        d
+    }
+}
+
+/// The indexed takes, in path order, grouped by content ([`Serving::distinct_indexed`]).
+#[derive(Debug, Default)]
+pub struct Distinct {
+    /// The first take of every distinct content, in path order.
+    pub firsts: Vec<u32>,
+    /// Frames of those takes.
+    pub frames: usize,
+    /// Every indexed take with the first take of its content.
+    pub all: Vec<(u32, u32)>,
 }
 
 /// The sample set and everything else only one writer may change at a time.
@@ -182,5 +215,39 @@ impl Writer {
         if let Some(t) = self.during_training.as_mut() {
             t.push((id, false));
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record(id: u32, path: &str, hash: u64, frames: u32, state: FileState) -> FileRecord {
+        FileRecord {
+            id,
+            path: path.into(),
+            size: 100,
+            mtime_ns: 0,
+            hash,
+            state,
+            frames,
+            frame_time: 1.0 / 30.0,
+            error: None,
+        }
+    }
+
+    #[test]
+    fn copies_are_grouped_under_the_first_take_of_their_content() {
+        let mut s = Serving::default();
+        s.put_file(record(7, "b/walk.bvh", 1, 40, FileState::Indexed));
+        s.put_file(record(3, "a/walk.bvh", 1, 40, FileState::Indexed));
+        s.put_file(record(5, "a/run.bvh", 2, 30, FileState::Indexed));
+        // Same bytes' hash but another length: not a copy.
+        s.put_file(record(9, "c/walk.bvh", 1, 41, FileState::Indexed));
+        s.put_file(record(4, "a/bad.bvh", 1, 40, FileState::Failed));
+        let d = s.distinct_indexed();
+        assert_eq!(d.firsts, vec![5, 3, 9]);
+        assert_eq!(d.frames, 30 + 40 + 41);
+        assert_eq!(d.all, vec![(5, 5), (3, 3), (7, 3), (9, 9)]);
     }
 }

@@ -313,6 +313,8 @@ fn log_figure(log: &str, line: &str, key: &str) -> Option<f64> {
 
 /// The daemon's cold start on `archive` until settled: one row of the scaling table.
 async fn cold_start_row(label: &str, archive: &Path, files: usize) {
+    let landed = archive.join("landed-by-bench.bvh");
+    let _ = std::fs::remove_file(&landed);
     let dir = temp_dir("bench-scale");
     let db = dir.join("index.redb");
     let t0 = Instant::now();
@@ -327,12 +329,16 @@ async fn cold_start_row(label: &str, archive: &Path, files: usize) {
         tokio::time::sleep(Duration::from_millis(20)).await;
     };
     let settled = t0.elapsed();
+    let rss_settled = peak_rss_kib(daemon.pid());
+    let p99 = search_p99(&client).await;
+    let landed_s = landed_searchable(&client, &landed, s.files_indexed).await;
+    let retrain_s = retrain_seconds(&client).await;
     let log = daemon.log_text();
     let f = |line: &str, key: &str| {
         log_figure(&log, line, key).map_or("?".to_string(), |v| format!("{v:.2}"))
     };
     println!(
-        "| {label} | {} | {} | {} | {} | {} | {} | {} | **{:.2}** | {:.0} | {:.0} | {} |",
+        "| {label} | {} | {} | {} | {} | {} | {} | {} | **{:.2}** | {:.0} | {:.0} | {p99:.2} | {landed_s:.2} | {retrain_s:.1} | {:.0} | {} |",
         s.files_indexed,
         s.frames,
         f("archive reconciled", "seconds"),
@@ -341,8 +347,9 @@ async fn cold_start_row(label: &str, archive: &Path, files: usize) {
         f("retrain stages", "nodes_s"),
         f("retrain stages", "commit_s"),
         settled.as_secs_f64(),
-        peak_rss_kib(daemon.pid()) as f64 / 1024.0,
+        rss_settled as f64 / 1024.0,
         dir_size(&db) as f64 / 1e6,
+        peak_rss_kib(daemon.pid()) as f64 / 1024.0,
         std::fs::read_to_string("/proc/loadavg")
             .unwrap_or_default()
             .split_whitespace()
@@ -350,13 +357,79 @@ async fn cold_start_row(label: &str, archive: &Path, files: usize) {
             .unwrap_or("?"),
     );
     drop(daemon);
+    let _ = std::fs::remove_file(&landed);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// p99 in ms of 2-key searches (T = 0, keys at a third and two thirds of up to 200 takes).
+async fn search_p99(client: &Client) -> f64 {
+    let listed = client.list_files("", 0, 200).await.unwrap().files;
+    let mut keysets = Vec::new();
+    for f in listed.iter().filter(|f| f.frames >= 10) {
+        let a = client.locate(&f.path, f.frames as u32 / 3).await.unwrap();
+        let b = client
+            .locate(&f.path, f.frames as u32 * 2 / 3)
+            .await
+            .unwrap();
+        keysets.push(vec![a.node, b.node]);
+    }
+    let mut lat = Vec::new();
+    for _ in 0..3 {
+        for keys in &keysets {
+            let t0 = Instant::now();
+            client
+                .search(pb::SearchRequest {
+                    keys: keys.clone(),
+                    limit: 100,
+                    ..Default::default()
+                })
+                .await
+                .unwrap();
+            lat.push(t0.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    lat.sort_by(f64::total_cmp);
+    lat[(lat.len() * 99 / 100).min(lat.len() - 1)]
+}
+
+/// Seconds from a new take's write (atomic rename) to its being indexed on the map.
+async fn landed_searchable(client: &Client, landed: &Path, indexed: u64) -> f64 {
+    let spec = synth::archive_specs(1, 300, 977).remove(0).1;
+    let t0 = Instant::now();
+    motionmap_client::write_file_atomically(landed, synth::take(&spec).as_bytes())
+        .await
+        .unwrap();
+    loop {
+        if client.status().await.unwrap().files_indexed > indexed {
+            let path = landed.file_name().unwrap().to_string_lossy().to_string();
+            if client.locate(&path, 10).await.is_ok() {
+                return t0.elapsed().as_secs_f64();
+            }
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "landed take never indexed"
+        );
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
+}
+
+/// Seconds of a retrain with the defaults (sample set kept), until the new generation serves.
+async fn retrain_seconds(client: &Client) -> f64 {
+    let t0 = Instant::now();
+    let mut progress = client.retrain(pb::RetrainRequest::default()).await.unwrap();
+    while let Some(p) = progress.message().await.unwrap() {
+        if p.done {
+            break;
+        }
+    }
+    t0.elapsed().as_secs_f64()
 }
 
 /// Cold start of the real daemon on growing archives.
 async fn scaling() {
     println!(
-        "## daemon cold start by archive size\n| archive | takes | frames | reconcile s | samples s | training s | nodes s | commit s | settled s | peak RSS MiB | db MB | load |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+        "## daemon cold start by archive size\n| archive | takes | frames | reconcile s | samples s | training s | nodes s | commit s | settled s | RSS settled MiB | db MB | 2-key p99 ms | landed s | retrain s | peak RSS MiB | load |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
     );
     let (shared_dir, shared) = {
         let files = shared_takes().expect("the shared takes");

@@ -5,7 +5,9 @@
 use super::Archive;
 use crate::store::{FileRecord, FileState};
 use motionmap_engine::{bvh, pose};
+use std::collections::{HashMap, VecDeque};
 use std::path::{Component, Path};
+use std::sync::Arc;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 /// A take that cannot be parsed counts as still being written (and is retried, not recorded
@@ -36,6 +38,61 @@ pub fn still_being_written(look: &Look, mtime_ns: i64, now: SystemTime) -> bool 
 
 /// A parsed take: (frames, frame time, posture vectors), or the error naming the file.
 pub type Parsed = std::result::Result<(usize, f32, Vec<f32>), String>;
+
+/// Recently parsed contents by (hash, size), so that copies of a take (real archives repeat
+/// themselves: the same take in several folders, re-delivered shoots) are parsed once. Only
+/// successful parses are kept (an error names its file); the oldest go first past a byte
+/// budget.
+#[derive(Debug, Default)]
+pub struct ContentCache {
+    entries: HashMap<(u64, u64), CachedTake>,
+    order: VecDeque<(u64, u64)>,
+    bytes: usize,
+}
+
+/// A cached parse: frames, frame time, posture vectors.
+type CachedTake = (usize, f32, Arc<[f32]>);
+
+/// The [`ContentCache`]'s budget: the vectors of about 280 k frames.
+pub const CONTENT_CACHE_BYTES: usize = 64 << 20;
+
+impl ContentCache {
+    /// Contents held.
+    #[cfg(test)]
+    pub fn len(&self) -> usize {
+        self.entries.len()
+    }
+
+    /// The parse of an equal content seen before.
+    pub fn get(&self, hash: u64, size: u64) -> Option<Parsed> {
+        self.entries
+            .get(&(hash, size))
+            .map(|(frames, ft, v)| Ok((*frames, *ft, v.to_vec())))
+    }
+
+    /// Keeps a successful parse, dropping the oldest past the budget.
+    pub fn put(&mut self, hash: u64, size: u64, parsed: &Parsed) {
+        let Ok((frames, ft, vectors)) = parsed else {
+            return;
+        };
+        let cost = vectors.len() * 4;
+        if cost > CONTENT_CACHE_BYTES || self.entries.contains_key(&(hash, size)) {
+            return;
+        }
+        while self.bytes + cost > CONTENT_CACHE_BYTES {
+            let Some(old) = self.order.pop_front() else {
+                break;
+            };
+            if let Some((_, _, v)) = self.entries.remove(&old) {
+                self.bytes -= v.len() * 4;
+            }
+        }
+        self.entries
+            .insert((hash, size), (*frames, *ft, vectors.as_slice().into()));
+        self.order.push_back((hash, size));
+        self.bytes += cost;
+    }
+}
 
 /// A take read and hashed, and parsed unless its content is the indexed one.
 #[derive(Debug)]
@@ -112,6 +169,16 @@ fn settled_record(k: &FileRecord, size: u64) -> bool {
 }
 
 impl Archive {
+    /// [`parse_take`], or the parse of an equal content seen lately.
+    fn parse_cached(&self, rel: &str, hash: u64, size: u64, bytes: &[u8]) -> Parsed {
+        if let Some(p) = self.contents.lock().unwrap().get(hash, size) {
+            return p;
+        }
+        let parsed = parse_take(rel, bytes);
+        self.contents.lock().unwrap().put(hash, size, &parsed);
+        parsed
+    }
+
     /// The path of `abs` relative to the root, `/`-separated, if it is a take this archive
     /// indexes (inside the root, a take's extension, not an ignored file).
     pub fn relative(&self, abs: &Path) -> Option<String> {
@@ -193,7 +260,7 @@ impl Archive {
             size,
             mtime,
             hash,
-            parsed: (!touched).then(|| parse_take(rel, &bytes)),
+            parsed: (!touched).then(|| self.parse_cached(rel, hash, size, &bytes)),
         })
     }
 }
@@ -201,6 +268,22 @@ impl Archive {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_content_cache_keeps_parses_within_its_budget() {
+        let mut c = ContentCache::default();
+        let big = vec![0.5f32; CONTENT_CACHE_BYTES / 4 / 3];
+        for h in 0..4 {
+            c.put(h, 1, &Ok((1, 0.1, big.clone())));
+        }
+        // The oldest went first; failures are never kept.
+        assert!(c.get(0, 1).is_none());
+        assert_eq!(c.get(3, 1).unwrap().unwrap().2, big);
+        assert!(c.get(3, 2).is_none());
+        c.put(9, 1, &Err("bad".into()));
+        assert!(c.get(9, 1).is_none());
+        assert!(c.bytes <= CONTENT_CACHE_BYTES);
+    }
 
     fn read(parsed: Option<Parsed>) -> Look {
         Look::Read(Prepared {

@@ -137,6 +137,8 @@ pub struct Archive {
     defaults: TrainDefaults,
     events: broadcast::Sender<Event>,
     stop: AtomicBool,
+    /// Parses of recently seen contents, for copies.
+    contents: Mutex<disk::ContentCache>,
 }
 
 impl Archive {
@@ -187,6 +189,7 @@ impl Archive {
             defaults,
             events,
             stop: AtomicBool::new(false),
+            contents: Mutex::default(),
         }))
     }
 
@@ -465,6 +468,35 @@ mod tests {
             archive.sync(&["a.bvh".to_string()]).unwrap(),
             vec![("a.bvh".to_string(), Outcome::Unchanged)]
         );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// Copies of a take share one cache entry and get the same vectors (two copies looked at
+    /// in the same parallel batch may both be parsed; later ones come from the cache).
+    #[test]
+    fn copies_of_a_take_are_parsed_once_and_indexed_alike() {
+        let dir = temp_archive("copies");
+        for rel in ["a/walk.bvh", "b/walk.bvh"] {
+            std::fs::create_dir_all(dir.join(rel).parent().unwrap()).unwrap();
+            std::fs::write(dir.join(rel), take_text(50)).unwrap();
+        }
+        std::fs::write(dir.join("other.bvh"), take_text(60)).unwrap();
+        let archive = Archive::open(
+            &dir,
+            Store::in_memory().unwrap(),
+            Vec::new(),
+            TrainDefaults::default(),
+        )
+        .unwrap();
+        let out = archive.reconcile().unwrap();
+        assert!(out.iter().all(|(_, o)| *o == Outcome::Indexed), "{out:?}");
+        assert_eq!(archive.contents.lock().unwrap().len(), 2, "two contents");
+        let a = archive.vectors("a/walk.bvh").unwrap();
+        assert_eq!(a.len(), 50 * pose::DIM);
+        assert_eq!(a, archive.vectors("b/walk.bvh").unwrap());
+        assert_ne!(a.len(), archive.vectors("other.bvh").unwrap().len());
+        let d = archive.serving().distinct_indexed();
+        assert_eq!((d.firsts.len(), d.frames, d.all.len()), (2, 110, 3));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -147,6 +147,39 @@ impl Daemon {
     /// Like [`Daemon::start`] without the default `--listen 127.0.0.1:0 --http 127.0.0.1:0`:
     /// `args` choose the addresses (the daemon's own defaults otherwise).
     pub fn start_args(archive: &std::path::Path, db: &std::path::Path, args: &[&str]) -> Daemon {
+        Daemon::launch(archive, db, args, &[], &[])
+    }
+
+    /// Like [`Daemon::start`], with extra environment variables for the daemon.
+    pub fn start_env(
+        archive: &std::path::Path,
+        db: &std::path::Path,
+        extra: &[&str],
+        env: &[(&str, &str)],
+    ) -> Daemon {
+        let args = [&["--listen", "127.0.0.1:0", "--http", "127.0.0.1:0"], extra].concat();
+        Daemon::launch(archive, db, &args, env, &[])
+    }
+
+    /// Like [`Daemon::start`], run through `wrapper` (e.g. `setpriv --reuid=65534 ...`
+    /// to run it as another user); `bin` is the daemon binary to run.
+    pub fn start_wrapped(
+        archive: &std::path::Path,
+        db: &std::path::Path,
+        extra: &[&str],
+        wrapper: &[&str],
+    ) -> Daemon {
+        let args = [&["--listen", "127.0.0.1:0", "--http", "127.0.0.1:0"], extra].concat();
+        Daemon::launch(archive, db, &args, &[], wrapper)
+    }
+
+    fn launch(
+        archive: &std::path::Path,
+        db: &std::path::Path,
+        args: &[&str],
+        env: &[(&str, &str)],
+        wrapper: &[&str],
+    ) -> Daemon {
         use std::io::BufRead;
         let log = db.with_extension(format!(
             "log.{}",
@@ -155,7 +188,16 @@ impl Daemon {
                 .unwrap()
                 .as_nanos()
         ));
-        let mut child = std::process::Command::new(workspace_bin("motionmapd"))
+        let mut command = match wrapper.split_first() {
+            None => std::process::Command::new(workspace_bin("motionmapd")),
+            Some((program, rest)) => {
+                let mut c = std::process::Command::new(program);
+                c.args(rest);
+                c
+            }
+        };
+        let mut child = command
+            .envs(env.iter().copied())
             .arg("--archive")
             .arg(archive)
             .arg("--db")

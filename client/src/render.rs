@@ -39,6 +39,18 @@ pub fn status_text(status: &StatusReply) -> String {
     if !status.version.is_empty() {
         rows.push(("version", status.version.clone()));
     }
+    if !status.archive_error.is_empty() {
+        rows.push((
+            "folder",
+            format!(
+                "unavailable: {} (serving the index as it was)",
+                status.archive_error
+            ),
+        ));
+    }
+    if !status.store_error.is_empty() {
+        rows.push(("db error", status.store_error.clone()));
+    }
     rows.push((
         "files",
         format!(
@@ -225,6 +237,7 @@ mod tests {
             training: false,
             archive: "/takes".into(),
             version: "0.1.0".into(),
+            ..Default::default()
         }
     }
 

@@ -49,6 +49,11 @@ pub struct Config {
     /// Quiet time in milliseconds before a changed take counts as settled [default: 250].
     #[arg(long, env = "MOTIONMAP_SETTLE_MS")]
     pub settle_ms: Option<u64>,
+    /// Seconds an archive folder must stay empty (and readable) while the index holds takes
+    /// before they are removed; until then it counts as unavailable (an unmounted share)
+    /// [default: 60].
+    #[arg(long, env = "MOTIONMAP_EMPTY_GRACE_SECS")]
+    pub empty_grace_secs: Option<f64>,
     /// Do not train the first map automatically.
     #[arg(long, env = "MOTIONMAP_NO_AUTO_TRAIN")]
     #[serde(default)]
@@ -106,6 +111,7 @@ impl Config {
             target_samples: self.target_samples.or(file.target_samples),
             seed: self.seed.or(file.seed),
             settle_ms: self.settle_ms.or(file.settle_ms),
+            empty_grace_secs: self.empty_grace_secs.or(file.empty_grace_secs),
             no_auto_train: self.no_auto_train || file.no_auto_train,
             log: self.log.or(file.log),
             token_file: self.token_file.or(file.token_file),
@@ -144,6 +150,13 @@ impl Config {
             }
             _ => {}
         }
+        if let Some(g) = self.empty_grace_secs
+            && !(g.is_finite() && (0.0..=1e9).contains(&g))
+        {
+            return Err(ConfigError::Invalid(format!(
+                "--empty-grace-secs {g}: expected a number of seconds ≥ 0"
+            )));
+        }
         if self.token_file.is_none() && !self.insecure {
             let open = [
                 ("gRPC", "--listen", self.listen_addr()),
@@ -173,6 +186,14 @@ impl Config {
     /// The TLS certificate and key files, when both are given.
     pub fn tls_files(&self) -> Option<(&Path, &Path)> {
         Some((self.tls_cert.as_deref()?, self.tls_key.as_deref()?))
+    }
+
+    /// How long an empty archive folder stays "unavailable" before its takes are removed.
+    pub fn empty_grace(&self) -> std::time::Duration {
+        self.empty_grace_secs.map_or(
+            crate::archive::DEFAULT_EMPTY_GRACE,
+            std::time::Duration::from_secs_f64,
+        )
     }
 
     /// The database path with its default.

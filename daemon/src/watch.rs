@@ -5,7 +5,7 @@
 //! One worker thread owns every change to the archive (takes are applied in the order the
 //! watcher reports them); retrains run on their own thread and never block it.
 
-use crate::archive::{Archive, Outcome};
+use crate::archive::{Archive, Outcome, ROOT_CHECK};
 use crate::request::Retrain;
 use notify_debouncer_full::{DebounceEventResult, new_debouncer, notify::RecursiveMode};
 use std::collections::BTreeMap;
@@ -43,11 +43,14 @@ enum Msg {
     Stop,
 }
 
+/// Watches the archive folder (again): after it came back or was replaced, the old watch
+/// follows the old folder or nothing.
+type Rewatch = Box<dyn Fn() + Send>;
+
 /// The running watcher; dropping it stops the worker.
 pub struct Watcher {
     tx: mpsc::Sender<Msg>,
     worker: Option<std::thread::JoinHandle<()>>,
-    _debouncer: Box<dyn std::any::Any + Send>,
 }
 
 impl Watcher {
@@ -92,14 +95,23 @@ pub fn start(
         },
     )?;
     debouncer.watch(archive.root(), RecursiveMode::Recursive)?;
+    let debouncer = std::sync::Mutex::new(debouncer);
+    let root = archive.root().to_path_buf();
+    // The worker owns the watch: it is dropped (and stops) with the worker.
+    let rewatch: Rewatch = Box::new(move || {
+        let mut d = debouncer.lock().unwrap_or_else(|e| e.into_inner());
+        let _ = d.unwatch(&root);
+        if let Err(e) = d.watch(&root, RecursiveMode::Recursive) {
+            tracing::warn!(archive = %root.display(), "watching the archive folder again failed: {e}");
+        }
+    });
     let worker = std::thread::Builder::new()
         .name("motionmap-indexer".into())
-        .spawn(move || worker(archive, cfg, rx))
+        .spawn(move || worker(archive, cfg, rx, rewatch))
         .expect("spawn the indexer thread");
     Ok(Watcher {
         tx,
         worker: Some(worker),
-        _debouncer: Box::new(debouncer),
     })
 }
 
@@ -204,21 +216,36 @@ fn sync_paths(
     archive.sync(&rels)
 }
 
-/// Looks again at the takes whose retry is due.
+/// Looks again at the takes whose retry is due. A take that could not be recorded (the
+/// index database failed) is retried later, as if still unsettled.
 fn retry_due(archive: &Archive, retry: &Retries) -> Vec<(String, Outcome)> {
     let mut results = Vec::new();
     for rel in retry.due() {
         match archive.index_path(&rel) {
             Ok(o) => results.push((rel, o)),
-            Err(e) => tracing::error!(file = %rel, "indexing failed: {e}"),
+            Err(e) => {
+                tracing::error!(file = %rel, "indexing failed (retried): {e}");
+                results.push((rel, Outcome::Unsettled));
+            }
         }
     }
     results
 }
 
-fn worker(archive: Arc<Archive>, cfg: WatchConfig, rx: mpsc::Receiver<Msg>) {
+/// A full reconciliation to come after a failed one (a failed write to the index): its
+/// delay doubles from [`FIRST_REDO`] up to [`MAX_REDO`].
+const FIRST_REDO: Duration = Duration::from_millis(500);
+const MAX_REDO: Duration = Duration::from_secs(30);
+
+fn worker(archive: Arc<Archive>, cfg: WatchConfig, rx: mpsc::Receiver<Msg>, rewatch: Rewatch) {
     let mut retry = Retries::default();
     let started = Instant::now();
+    // After a failed reconciliation: (delay, when to reconcile again).
+    let mut redo: Option<(Duration, Instant)> = None;
+    let failed = |redo: &Option<(Duration, Instant)>| {
+        let delay = redo.map_or(FIRST_REDO, |(d, _)| (d * 2).min(MAX_REDO));
+        Some((delay, Instant::now() + delay))
+    };
     match archive.reconcile() {
         Ok(results) => {
             tracing::info!(
@@ -229,9 +256,13 @@ fn worker(archive: Arc<Archive>, cfg: WatchConfig, rx: mpsc::Receiver<Msg>) {
             log_outcomes(&results);
             retry.note(&results, cfg.settle, cfg.max_retry);
         }
-        Err(e) => tracing::error!("reconciling the archive failed: {e}"),
+        Err(e) => {
+            tracing::error!("reconciling the archive failed (retried): {e}");
+            redo = failed(&redo);
+        }
     }
     let mut dirty = true;
+    let mut checked = Instant::now();
     loop {
         if dirty && retry.only_stuck() {
             archive.settled();
@@ -240,8 +271,25 @@ fn worker(archive: Arc<Archive>, cfg: WatchConfig, rx: mpsc::Receiver<Msg>) {
             }
             dirty = false;
         }
-        let result = match rx.recv_timeout(retry.next_in()) {
+        let mut wait = retry.next_in().min(ROOT_CHECK);
+        if let Some((_, at)) = redo {
+            wait = wait.min(at.saturating_duration_since(Instant::now()));
+        }
+        let msg = rx.recv_timeout(wait);
+        // The archive folder, looked at every second whatever else happens: when it comes
+        // back (or another folder stands in its place) it is watched anew and reconciled.
+        let mut returned = false;
+        if checked.elapsed() >= ROOT_CHECK {
+            checked = Instant::now();
+            returned = archive.check_root().returned;
+            if returned {
+                rewatch();
+            }
+        }
+        let redo_due = redo.is_some_and(|(_, at)| at <= Instant::now());
+        let result = match msg {
             Ok(Msg::Stop) | Err(RecvTimeoutError::Disconnected) => return,
+            _ if returned || redo_due => archive.reconcile(),
             Ok(Msg::Rescan) => archive.reconcile(),
             Ok(Msg::Paths(paths)) => sync_paths(&archive, paths),
             Err(RecvTimeoutError::Timeout) => {
@@ -255,11 +303,22 @@ fn worker(archive: Arc<Archive>, cfg: WatchConfig, rx: mpsc::Receiver<Msg>) {
         };
         match result {
             Ok(results) => {
+                if returned || redo_due {
+                    redo = None;
+                }
                 dirty = true;
                 log_outcomes(&results);
                 retry.note(&results, cfg.settle, cfg.max_retry);
             }
-            Err(e) => tracing::error!("applying archive changes failed: {e}"),
+            Err(e) => {
+                // Nothing of the failed change was kept (store first, memory after): the
+                // whole archive is looked at again, which finds what is left to do.
+                redo = failed(&redo);
+                tracing::error!(
+                    retry_in_s = redo.map_or(0.0, |(d, _)| d.as_secs_f64()),
+                    "applying archive changes failed (retried): {e}"
+                );
+            }
         }
     }
 }

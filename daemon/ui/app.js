@@ -77,6 +77,24 @@ function fmt(n) {
 // ---------------------------------------------------------------------------------------
 // Status and generations.
 
+// Issue 16: an unavailable archive folder or a failing index database, said in the status
+// line (with the reason as its tooltip); the index keeps serving meanwhile.
+function showArchiveState(s, parts) {
+  const el = $('status');
+  const problems = [];
+  if (s.archive_state === 'unavailable') {
+    parts.unshift('archive folder unavailable (serving the index as it was)');
+    problems.push(s.archive_error || 'archive folder unavailable');
+  }
+  if (s.store_error) {
+    parts.unshift('index database error');
+    problems.push(s.store_error);
+  }
+  el.classList.toggle('status-problem', problems.length > 0);
+  el.title = problems.join('\n');
+  el.dataset.archiveState = s.archive_state || 'ok';
+}
+
 async function pollStatus() {
   try {
     const s = await api('/api/status');
@@ -90,6 +108,7 @@ async function pollStatus() {
     if (s.generation) parts.push(`generation ${s.generation}`);
     if (s.staleness) parts.push(`${fmt(s.staleness)} new samples since training`);
     if (s.training) parts.push('training…');
+    showArchiveState(s, parts);
     $('status').textContent = parts.join(' · ');
     if (s.generation && !state.map) {
       state.mapLoading = state.mapLoading || loadMap().finally(() => { state.mapLoading = null; });

@@ -49,6 +49,15 @@ pub fn grid_json(grid: Option<&Grid>) -> Value {
     json!({ "nx": nx, "ny": ny })
 }
 
+/// `null` for an empty string.
+fn none_if_empty(s: &str) -> Value {
+    if s.is_empty() {
+        Value::Null
+    } else {
+        Value::String(s.to_string())
+    }
+}
+
 /// `status --json`.
 pub fn status_json(status: &StatusReply) -> Value {
     json!({
@@ -63,6 +72,9 @@ pub fn status_json(status: &StatusReply) -> Value {
         "training": status.training,
         "archive": status.archive,
         "version": status.version,
+        "archive_state": if status.archive_state.is_empty() { "ok" } else { status.archive_state.as_str() },
+        "archive_error": none_if_empty(&status.archive_error),
+        "store_error": none_if_empty(&status.store_error),
     })
 }
 

@@ -167,7 +167,9 @@ impl Archive {
         let meta = match std::fs::symlink_metadata(&abs) {
             Ok(m) if m.is_file() => m,
             Ok(_) => return Look::Ignored,
-            Err(_) => return Look::Gone,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Look::Gone,
+            // Behind an unreadable folder: neither gone nor readable.
+            Err(_) => return Look::Unsettled,
         };
         let (size, mtime) = (meta.len(), mtime_ns(&meta));
         let known = self.serving().files.get(rel).cloned();

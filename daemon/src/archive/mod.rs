@@ -10,11 +10,13 @@
 mod disk;
 mod pictures;
 mod retrain;
+mod root;
 mod state;
 mod sync;
 
 pub use disk::{WRITE_GRACE, content_hash};
 pub use retrain::Progress;
+pub use root::{DEFAULT_EMPTY_GRACE, ROOT_CHECK, RootCheck};
 pub use state::{Generation, Serving};
 
 use crate::error::{Error, Result};
@@ -73,6 +75,10 @@ pub struct Status {
     pub grid: (usize, usize),
     pub staleness: u64,
     pub training: Option<Progress>,
+    /// Why the archive folder is unavailable (`None`: it is there).
+    pub archive_error: Option<String>,
+    /// The last failed write to the index database, while it has not succeeded since.
+    pub store_error: Option<String>,
 }
 
 /// Outcome of looking at one file.
@@ -137,6 +143,7 @@ pub struct Archive {
     defaults: TrainDefaults,
     events: broadcast::Sender<Event>,
     stop: AtomicBool,
+    root_state: Mutex<root::RootState>,
 }
 
 impl Archive {
@@ -187,6 +194,7 @@ impl Archive {
             defaults,
             events,
             stop: AtomicBool::new(false),
+            root_state: Mutex::new(root::RootState::default()),
         }))
     }
 
@@ -266,6 +274,8 @@ impl Archive {
         st.staleness = w.staleness;
         drop(w);
         st.training = self.training.lock().ok().and_then(|t| t.clone());
+        st.archive_error = self.root_error();
+        st.store_error = self.store.last_error();
         st
     }
 

@@ -36,10 +36,19 @@ enum Decision {
     Record(NewContent),
 }
 
+/// Whether nothing is at `path` (an unreadable parent is not "nothing": its takes stay).
+fn not_found(path: &std::path::Path) -> bool {
+    matches!(std::fs::symlink_metadata(path), Err(e) if e.kind() == std::io::ErrorKind::NotFound)
+}
+
 impl Archive {
     /// Brings the store in line with the archive on disk: every take on disk and every take
     /// the store knows goes through [`Archive::sync`].
+    /// Nothing is done while the archive folder is unavailable ([`Archive::check_root`]).
     pub fn reconcile(&self) -> Result<Vec<(String, Outcome)>> {
+        if !self.check_root().available {
+            return Ok(Vec::new());
+        }
         let mut all = self.walk();
         all.extend(self.serving().files.keys().cloned());
         all.sort();
@@ -53,7 +62,7 @@ impl Archive {
         let (mut vanished, present): (Vec<String>, Vec<String>) = rels
             .iter()
             .cloned()
-            .partition(|r| !self.root.join(r).exists() && self.serving().files.contains_key(r));
+            .partition(|r| not_found(&self.root.join(r)) && self.serving().files.contains_key(r));
         let mut out = Vec::with_capacity(rels.len());
         // Reading, hashing, parsing and the posture vectors of the next batch run on the
         // other threads while this one commits (a commit mostly waits for the disk).
@@ -97,6 +106,11 @@ impl Archive {
             Ok(())
         })?;
         if self.stopping() {
+            return Ok(out);
+        }
+        // Takes missing because the whole folder is (a share unmounted, a parent renamed)
+        // are not deleted: they are looked at again once it is back.
+        if !vanished.is_empty() && !self.check_root().available {
             return Ok(out);
         }
         for rel in vanished {
@@ -214,6 +228,9 @@ impl Archive {
         let prepared = match look {
             Look::Ignored => return Ok(Decision::Done(Outcome::Ignored)),
             Look::Gone if known.is_some() => {
+                if !self.check_root().available {
+                    return Ok(Decision::Done(Outcome::Ignored));
+                }
                 self.remove_path(rel)?;
                 return Ok(Decision::Done(Outcome::Removed));
             }

@@ -82,12 +82,10 @@ fn open_archive(cfg: &Config, db_path: &Path) -> anyhow::Result<Arc<Archive>> {
         target_samples: cfg.target_samples,
         seed: cfg.seed.unwrap_or(0),
     };
-    Ok(Archive::open(
-        &dir,
-        store,
-        vec![db_path.to_path_buf()],
-        defaults,
-    )?)
+    let pid_file = motionmap_daemon::store::pid_file(db_path);
+    let archive = Archive::open(&dir, store, vec![db_path.to_path_buf(), pid_file], defaults)?;
+    archive.set_empty_grace(cfg.empty_grace());
+    Ok(archive)
 }
 
 async fn run() -> anyhow::Result<()> {

@@ -32,6 +32,14 @@ pub fn status(s: &Status, root: &Path) -> pb::StatusReply {
         training: s.training.is_some(),
         archive: root.display().to_string(),
         version: env!("CARGO_PKG_VERSION").into(),
+        archive_state: if s.archive_error.is_some() {
+            "unavailable"
+        } else {
+            "ok"
+        }
+        .into(),
+        archive_error: s.archive_error.clone().unwrap_or_default(),
+        store_error: s.store_error.clone().unwrap_or_default(),
     }
 }
 

@@ -15,6 +15,10 @@ use redb::{
 };
 use std::path::Path;
 
+mod handle;
+use handle::Handle;
+pub use handle::{FAIL_WRITES_ENV, pid_file};
+
 /// The on-disk format version this build reads and writes. Version 2: posture vectors grew
 /// from 54 to 57 floats (the travel velocity), so version 1's vectors, samples and maps
 /// cannot be read as they are; the index is rebuilt from the archive instead
@@ -48,6 +52,11 @@ pub enum StoreError {
         found: u64,
         expected: u64,
     },
+    #[error(
+        "index database {path} is in use by another motionmapd{}: stop it first, or give this one another --db",
+        holder.map_or(String::new(), |pid| format!(" (pid {pid})"))
+    )]
+    InUse { path: String, holder: Option<u32> },
     #[error("index database: corrupt {table} entry {key}: {what}")]
     Corrupt {
         table: &'static str,
@@ -160,16 +169,21 @@ pub struct NewGeneration<'a> {
 
 /// The redb database.
 pub struct Store {
-    db: Database,
+    handle: Handle,
 }
 
 impl Store {
-    /// Opens (or creates) the database file and checks its schema version.
+    /// Opens (or creates) the database file and checks its schema version. A file another
+    /// process holds open is refused at once ([`StoreError::InUse`], naming the holder's pid
+    /// when it recorded it in [`pid_file`]).
     pub fn open(path: &Path) -> Result<Store> {
-        let db = Database::builder()
-            .set_cache_size(CACHE_BYTES)
-            .create(path)?;
-        Store::init(db, &path.display().to_string())
+        let handle = Handle::new(Handle::file_opener(path, CACHE_BYTES), Some(pid_file(path)))?;
+        Store::init(handle, &path.display().to_string())
+    }
+
+    /// The last failed write to the database, while none has succeeded since.
+    pub fn last_error(&self) -> Option<String> {
+        self.handle.last_error()
     }
 
     /// Opens the database file like [`Store::open`]; a file of an older schema is renamed to
@@ -209,10 +223,19 @@ impl Store {
     /// A store in memory (tests).
     pub fn in_memory() -> Result<Store> {
         let db = Database::builder().create_with_backend(redb::backends::InMemoryBackend::new())?;
-        Store::init(db, "<memory>")
+        // Reopening an in-memory database would lose it: it is never closed.
+        let db = std::sync::Mutex::new(Some(db));
+        let open = Box::new(move || {
+            db.lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .take()
+                .ok_or_else(|| StoreError::Db("the in-memory database failed".into()))
+        });
+        Store::init(Handle::new(open, None)?, "<memory>")
     }
 
-    fn init(db: Database, name: &str) -> Result<Store> {
+    fn init(handle: Handle, name: &str) -> Result<Store> {
+        let db = handle.db()?;
         let txn = db.begin_write()?;
         {
             let mut meta = txn.open_table(META)?;
@@ -242,12 +265,17 @@ impl Store {
             txn.open_table(RUNS)?;
         }
         txn.commit()?;
-        Ok(Store { db })
+        drop(db);
+        Ok(Store { handle })
     }
 
     /// Loads the whole state needed to serve (vectors stay on disk).
     pub fn load(&self) -> Result<Snapshot> {
-        let txn = self.db.begin_read()?;
+        self.handle.read(|db| Store::load_from(db))
+    }
+
+    fn load_from(db: &Database) -> Result<Snapshot> {
+        let txn = db.begin_read()?;
         let mut snap = Snapshot::default();
         let meta = txn.open_table(META)?;
         if let Some(v) = meta.get("eps")? {
@@ -312,11 +340,13 @@ impl Store {
 
     /// The stored posture vectors of a file (empty if none).
     pub fn vectors(&self, file: u32) -> Result<Vec<f32>> {
-        let txn = self.db.begin_read()?;
-        let table = txn.open_table(VECTORS)?;
-        Ok(match table.get(file)? {
-            Some(v) => decode_f32s(v.value()),
-            None => Vec::new(),
+        self.handle.read(|db| {
+            let txn = db.begin_read()?;
+            let table = txn.open_table(VECTORS)?;
+            Ok(match table.get(file)? {
+                Some(v) => decode_f32s(v.value()),
+                None => Vec::new(),
+            })
         })
     }
 
@@ -324,7 +354,8 @@ impl Store {
     /// file without any), all read in one transaction through one reused buffer: a retrain
     /// streams the archive this way instead of holding every frame in memory.
     pub fn visit_vectors(&self, files: &[u32], f: &mut dyn FnMut(u32, &[f32])) -> Result<()> {
-        let txn = self.db.begin_read()?;
+        // One read transaction; the handle's lock is not held while `f` runs.
+        let txn = self.handle.read(|db| Ok(db.begin_read()?))?;
         let table = txn.open_table(VECTORS)?;
         let mut buf: Vec<f32> = Vec::new();
         for &file in files {
@@ -339,32 +370,35 @@ impl Store {
 
     /// Writes the ε used for sample selection.
     pub fn set_eps(&self, eps: f32) -> Result<()> {
-        let txn = self.db.begin_write()?;
-        {
+        self.handle.write("ε", |txn| {
             let mut meta = txn.open_table(META)?;
             meta.insert("eps", (eps.to_bits() as u64).to_le_bytes().as_slice())?;
-        }
-        txn.commit()?;
-        Ok(())
+            Ok(())
+        })
     }
 
     /// Applies `changes` in order, in one transaction: all of them or none survive a crash.
     /// (The initial scan commits takes in batches; one fsync per take would cost minutes
     /// on a large archive.)
     pub fn apply(&self, changes: &[Change]) -> Result<()> {
-        let txn = self.db.begin_write()?;
-        for change in changes {
-            match change {
-                Change::Record(record) => {
-                    remove_file_data(&txn, record.id, true)?;
-                    write_record(&txn, record)?;
+        let what = match changes {
+            [Change::Removed(_)] => "take removed".to_string(),
+            [_] => "take indexed".to_string(),
+            _ => format!("{} takes indexed", changes.len()),
+        };
+        self.handle.write(&what, |txn| {
+            for change in changes {
+                match change {
+                    Change::Record(record) => {
+                        remove_file_data(txn, record.id, true)?;
+                        write_record(txn, record)?;
+                    }
+                    Change::Indexed(take) => write_indexed(txn, take)?,
+                    Change::Removed(id) => remove_file_data(txn, *id, false)?,
                 }
-                Change::Indexed(take) => write_indexed(&txn, take)?,
-                Change::Removed(id) => remove_file_data(&txn, *id, false)?,
             }
-        }
-        txn.commit()?;
-        Ok(())
+            Ok(())
+        })
     }
 
     /// Records a file as pending or failed (dropping any data it had), in one transaction.
@@ -375,10 +409,8 @@ impl Store {
     /// Records an indexed take with its vectors, new samples and nodes, replacing whatever
     /// the file had before, in one transaction.
     pub fn put_indexed(&self, take: &IndexedTake) -> Result<()> {
-        let txn = self.db.begin_write()?;
-        write_indexed(&txn, take)?;
-        txn.commit()?;
-        Ok(())
+        self.handle
+            .write("take indexed", |txn| write_indexed(txn, take))
     }
 
     /// Removes a file and everything derived from it, in one transaction.
@@ -388,22 +420,27 @@ impl Store {
 
     /// Renames a file in place (same content: nothing is re-indexed).
     pub fn rename_file(&self, id: u32, old: &str, record: &FileRecord) -> Result<()> {
-        let txn = self.db.begin_write()?;
-        {
-            let mut paths = txn.open_table(PATHS)?;
-            paths.remove(old)?;
-        }
         debug_assert_eq!(record.id, id);
-        write_record(&txn, record)?;
-        txn.commit()?;
-        Ok(())
+        self.handle.write("take renamed", |txn| {
+            {
+                let mut paths = txn.open_table(PATHS)?;
+                paths.remove(old)?;
+            }
+            write_record(txn, record)
+        })
     }
 
     /// Commits a new generation with all files' nodes and runs, makes it current and drops
     /// the previous generations' nodes and runs — all in one transaction.
     pub fn commit_generation(&self, new: &NewGeneration) -> Result<()> {
         let gen_id = new.record.id;
-        let txn = self.db.begin_write()?;
+        self.handle.write(&format!("generation {gen_id}"), |txn| {
+            Store::write_generation(txn, new)
+        })
+    }
+
+    fn write_generation(txn: &WriteTransaction, new: &NewGeneration) -> Result<()> {
+        let gen_id = new.record.id;
         {
             let mut gens = txn.open_table(GENERATIONS)?;
             gens.insert(gen_id, encode_generation(new.record).as_slice())?;
@@ -414,7 +451,7 @@ impl Store {
             runs.retain(|(g, _, _), _| g == gen_id)?;
         }
         for (file, nodes) in new.bmus {
-            write_bmus(&txn, gen_id, *file, nodes)?;
+            write_bmus(txn, gen_id, *file, nodes)?;
         }
         if let Some((eps, samples)) = new.samples {
             let mut table = txn.open_table(SAMPLES)?;
@@ -429,13 +466,12 @@ impl Store {
             let mut meta = txn.open_table(META)?;
             meta.insert("generation", gen_id.to_le_bytes().as_slice())?;
         }
-        txn.commit()?;
         Ok(())
     }
 
     /// Row counts per table (for tests and status).
     pub fn counts(&self) -> Result<Vec<(&'static str, u64)>> {
-        let txn = self.db.begin_read()?;
+        let txn = self.handle.read(|db| Ok(db.begin_read()?))?;
         Ok(vec![
             ("files", txn.open_table(FILES)?.len()?),
             ("paths", txn.open_table(PATHS)?.len()?),

@@ -271,7 +271,7 @@ impl Store {
 
     /// Loads the whole state needed to serve (vectors stay on disk).
     pub fn load(&self) -> Result<Snapshot> {
-        self.handle.read(|db| Store::load_from(db))
+        self.handle.read(Store::load_from)
     }
 
     fn load_from(db: &Database) -> Result<Snapshot> {

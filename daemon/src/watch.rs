@@ -5,10 +5,12 @@
 //! One worker thread owns every change to the archive (takes are applied in the order the
 //! watcher reports them); retrains run on their own thread and never block it.
 
-use crate::archive::{Archive, Outcome};
+use crate::archive::{Archive, Outcome, ROOT_CHECK};
 use crate::request::Retrain;
 use notify_debouncer_full::notify::{self, RecursiveMode};
-use notify_debouncer_full::{DebounceEventResult, new_debouncer, new_debouncer_opt};
+use notify_debouncer_full::{
+    DebounceEventResult, Debouncer, FileIdCache, new_debouncer, new_debouncer_opt,
+};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -51,11 +53,14 @@ enum Msg {
     Stop,
 }
 
+/// Watches the archive folder (again): after it came back or was replaced, the old watch
+/// follows the old folder or nothing.
+type Rewatch = Box<dyn Fn() + Send>;
+
 /// The running watcher; dropping it stops the worker.
 pub struct Watcher {
     tx: mpsc::Sender<Msg>,
     worker: Option<std::thread::JoinHandle<()>>,
-    _debouncer: Box<dyn std::any::Any + Send>,
 }
 
 impl Watcher {
@@ -100,12 +105,9 @@ pub fn start(
             let _ = events_tx.send(Msg::Rescan);
         }
     };
-    let debouncer: Box<dyn std::any::Any + Send> = match cfg.poll {
-        None => {
-            let mut d = new_debouncer(cfg.settle, None, handler)?;
-            d.watch(archive.root(), RecursiveMode::Recursive)?;
-            Box::new(d)
-        }
+    let root = archive.root().to_path_buf();
+    let rewatch = match cfg.poll {
+        None => rewatcher(new_debouncer(cfg.settle, None, handler)?, root)?,
         Some(interval) => {
             let config = notify_debouncer_full::Config::default()
                 .with_timeout(cfg.settle)
@@ -114,28 +116,47 @@ pub fn start(
                         .with_poll_interval(interval)
                         .with_event_kinds(notify::EventKindMask::CORE),
                 );
-            let mut d = new_debouncer_opt::<_, notify::PollWatcher, _>(
+            let debouncer = new_debouncer_opt::<_, notify::PollWatcher, _>(
                 config,
                 handler,
                 notify_debouncer_full::NoCache::new(),
             )?;
-            d.watch(archive.root(), RecursiveMode::Recursive)?;
             tracing::info!(
                 seconds = interval.as_secs_f64(),
                 "watching the archive by polling"
             );
-            Box::new(d)
+            rewatcher(debouncer, root)?
         }
     };
     let worker = std::thread::Builder::new()
         .name("motionmap-indexer".into())
-        .spawn(move || worker(archive, cfg, rx))
+        .spawn(move || worker(archive, cfg, rx, rewatch))
         .expect("spawn the indexer thread");
     Ok(Watcher {
         tx,
         worker: Some(worker),
-        _debouncer: debouncer,
     })
+}
+
+/// Starts `debouncer` on `root` and returns the closure that watches it anew; the worker
+/// owns it, so the watch is dropped (and stops) with the worker.
+fn rewatcher<T, C>(
+    mut debouncer: Debouncer<T, C>,
+    root: PathBuf,
+) -> notify_debouncer_full::notify::Result<Rewatch>
+where
+    T: notify::Watcher + Send + 'static,
+    C: FileIdCache + Send + 'static,
+{
+    debouncer.watch(&root, RecursiveMode::Recursive)?;
+    let debouncer = std::sync::Mutex::new(debouncer);
+    Ok(Box::new(move || {
+        let mut d = debouncer.lock().unwrap_or_else(|e| e.into_inner());
+        let _ = d.unwatch(&root);
+        if let Err(e) = d.watch(&root, RecursiveMode::Recursive) {
+            tracing::warn!(archive = %root.display(), "watching the archive folder again failed: {e}");
+        }
+    }))
 }
 
 /// The metrics' name of a file-system event's kind.
@@ -252,21 +273,36 @@ fn sync_paths(
     archive.sync(&rels)
 }
 
-/// Looks again at the takes whose retry is due.
+/// Looks again at the takes whose retry is due. A take that could not be recorded (the
+/// index database failed) is retried later, as if still unsettled.
 fn retry_due(archive: &Archive, retry: &Retries) -> Vec<(String, Outcome)> {
     let mut results = Vec::new();
     for rel in retry.due() {
         match archive.index_path(&rel) {
             Ok(o) => results.push((rel, o)),
-            Err(e) => tracing::error!(file = %rel, "indexing failed: {e}"),
+            Err(e) => {
+                tracing::error!(file = %rel, "indexing failed (retried): {e}");
+                results.push((rel, Outcome::Unsettled));
+            }
         }
     }
     results
 }
 
-fn worker(archive: Arc<Archive>, cfg: WatchConfig, rx: mpsc::Receiver<Msg>) {
+/// A full reconciliation to come after a failed one (a failed write to the index): its
+/// delay doubles from [`FIRST_REDO`] up to [`MAX_REDO`].
+const FIRST_REDO: Duration = Duration::from_millis(500);
+const MAX_REDO: Duration = Duration::from_secs(30);
+
+fn worker(archive: Arc<Archive>, cfg: WatchConfig, rx: mpsc::Receiver<Msg>, rewatch: Rewatch) {
     let mut retry = Retries::default();
     let started = Instant::now();
+    // After a failed reconciliation: (delay, when to reconcile again).
+    let mut redo: Option<(Duration, Instant)> = None;
+    let failed = |redo: &Option<(Duration, Instant)>| {
+        let delay = redo.map_or(FIRST_REDO, |(d, _)| (d * 2).min(MAX_REDO));
+        Some((delay, Instant::now() + delay))
+    };
     match archive.reconcile() {
         Ok(results) => {
             tracing::info!(
@@ -277,9 +313,13 @@ fn worker(archive: Arc<Archive>, cfg: WatchConfig, rx: mpsc::Receiver<Msg>) {
             log_outcomes(&results);
             retry.note(&results, cfg.settle, cfg.max_retry);
         }
-        Err(e) => tracing::error!("reconciling the archive failed: {e}"),
+        Err(e) => {
+            tracing::error!("reconciling the archive failed (retried): {e}");
+            redo = failed(&redo);
+        }
     }
     let mut dirty = true;
+    let mut checked = Instant::now();
     let mut next_rescan = cfg.rescan.map(|every| Instant::now() + every);
     loop {
         if dirty && retry.only_stuck() {
@@ -287,24 +327,43 @@ fn worker(archive: Arc<Archive>, cfg: WatchConfig, rx: mpsc::Receiver<Msg>) {
             if cfg.auto_train && archive.needs_first_map() {
                 // Settled once the map is trained (train_first_map).
                 train_first_map(&archive);
-            } else {
+            } else if redo.is_none() {
                 archive.set_settled(true);
             }
             dirty = false;
         }
-        let mut wait = retry.next_in();
+        let mut wait = retry.next_in().min(ROOT_CHECK);
+        if let Some((_, at)) = redo {
+            wait = wait.min(at.saturating_duration_since(Instant::now()));
+        }
         if let Some(at) = next_rescan {
             wait = wait.min(at.saturating_duration_since(Instant::now()));
         }
-        let msg = match rx.recv_timeout(wait) {
-            Ok(Msg::Stop) | Err(RecvTimeoutError::Disconnected) => return,
-            Err(RecvTimeoutError::Timeout)
-                if next_rescan.is_some_and(|at| at <= Instant::now()) =>
-            {
-                next_rescan = cfg.rescan.map(|every| Instant::now() + every);
-                archive.metrics().watch_events("rescan", 1);
-                Msg::Rescan
+        let msg = rx.recv_timeout(wait);
+        // The archive folder, looked at every second whatever else happens: when it comes
+        // back (or another folder stands in its place) it is watched anew and reconciled.
+        let mut returned = false;
+        if checked.elapsed() >= ROOT_CHECK {
+            checked = Instant::now();
+            returned = archive.check_root().returned;
+            if returned {
+                rewatch();
             }
+        }
+        let redo_due = redo.is_some_and(|(_, at)| at <= Instant::now());
+        let rescan_due = next_rescan.is_some_and(|at| at <= Instant::now());
+        if rescan_due {
+            next_rescan = cfg.rescan.map(|every| Instant::now() + every);
+            archive.metrics().watch_events("rescan", 1);
+        }
+        if !matches!(msg, Err(RecvTimeoutError::Timeout)) || returned || redo_due || rescan_due {
+            archive.set_settled(false);
+        }
+        let result = match msg {
+            Ok(Msg::Stop) | Err(RecvTimeoutError::Disconnected) => return,
+            _ if returned || redo_due || rescan_due => archive.reconcile(),
+            Ok(Msg::Rescan) => archive.reconcile(),
+            Ok(Msg::Paths(paths)) => sync_paths(&archive, paths),
             Err(RecvTimeoutError::Timeout) => {
                 let results = retry_due(&archive, &retry);
                 // A retry that finds its take still unsettled changes nothing to announce.
@@ -316,23 +375,24 @@ fn worker(archive: Arc<Archive>, cfg: WatchConfig, rx: mpsc::Receiver<Msg>) {
                 retry.note(&results, cfg.settle, cfg.max_retry);
                 continue;
             }
-            Ok(msg) => msg,
-        };
-        archive.set_settled(false);
-        let result = match msg {
-            Msg::Rescan => archive.reconcile(),
-            Msg::Paths(paths) => sync_paths(&archive, paths),
-            Msg::Stop => return,
         };
         match result {
             Ok(results) => {
+                if returned || redo_due {
+                    redo = None;
+                }
                 dirty = true;
                 log_outcomes(&results);
                 retry.note(&results, cfg.settle, cfg.max_retry);
             }
             Err(e) => {
-                dirty = true;
-                tracing::error!("applying archive changes failed: {e}");
+                // Nothing of the failed change was kept (store first, memory after): the
+                // whole archive is looked at again, which finds what is left to do.
+                redo = failed(&redo);
+                tracing::error!(
+                    retry_in_s = redo.map_or(0.0, |(d, _)| d.as_secs_f64()),
+                    "applying archive changes failed (retried): {e}"
+                );
             }
         }
     }

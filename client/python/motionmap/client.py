@@ -92,6 +92,9 @@ class Status:
     scan: Optional[Progress]
     retrain: Optional[Progress]
     settled: bool
+    archive_state: str = "ok"
+    archive_error: Optional[str] = None
+    store_error: Optional[str] = None
 
 
 @dataclass(frozen=True)
@@ -348,6 +351,9 @@ class Client:
             scan=_progress(s, "scan"),
             retrain=_progress(s, "retrain"),
             settled=s.settled if _has(s, "settled") else False,
+            archive_state=getattr(s, "archive_state", "") or "ok",
+            archive_error=getattr(s, "archive_error", "") or None,
+            store_error=getattr(s, "store_error", "") or None,
         )
 
     def files(self, filter: str = "", limit: Optional[int] = None, offset: int = 0) -> list[File]:

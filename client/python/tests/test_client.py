@@ -21,10 +21,11 @@ def test_status_has_the_cli_json_fields(client):
     assert s.frames > 0 and s.samples > 0 and s.generation >= 1
     assert s.grid.nx > 0 and s.grid.ny > 0
     assert s.settled and s.scan is None and s.retrain is None
+    assert s.archive_state == "ok" and s.archive_error is None and s.store_error is None
     d = motionmap.as_dict(s)
     for key in ("files_indexed", "files_pending", "files_failed", "frames", "samples",
                 "generation", "grid", "staleness", "training", "archive", "version",
-                "scan", "retrain", "settled"):
+                "scan", "retrain", "settled", "archive_state", "archive_error", "store_error"):
         assert key in d, key
 
 

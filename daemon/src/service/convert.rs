@@ -43,6 +43,14 @@ pub fn status(s: &Status, root: &Path) -> pb::StatusReply {
             total: p.epochs as u64,
         }),
         settled: s.settled,
+        archive_state: if s.archive_error.is_some() {
+            "unavailable"
+        } else {
+            "ok"
+        }
+        .into(),
+        archive_error: s.archive_error.clone().unwrap_or_default(),
+        store_error: s.store_error.clone().unwrap_or_default(),
     }
 }
 

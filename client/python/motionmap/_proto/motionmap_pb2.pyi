@@ -49,7 +49,7 @@ class Grid(_message.Message):
     def __init__(self, nx: _Optional[int] = ..., ny: _Optional[int] = ...) -> None: ...
 
 class StatusReply(_message.Message):
-    __slots__ = ("files_indexed", "files_pending", "files_failed", "frames", "samples", "generation", "grid", "staleness", "training", "archive", "version", "scan", "retrain", "settled")
+    __slots__ = ("files_indexed", "files_pending", "files_failed", "frames", "samples", "generation", "grid", "staleness", "training", "archive", "version", "scan", "retrain", "settled", "archive_state", "archive_error", "store_error")
     FILES_INDEXED_FIELD_NUMBER: _ClassVar[int]
     FILES_PENDING_FIELD_NUMBER: _ClassVar[int]
     FILES_FAILED_FIELD_NUMBER: _ClassVar[int]
@@ -64,6 +64,9 @@ class StatusReply(_message.Message):
     SCAN_FIELD_NUMBER: _ClassVar[int]
     RETRAIN_FIELD_NUMBER: _ClassVar[int]
     SETTLED_FIELD_NUMBER: _ClassVar[int]
+    ARCHIVE_STATE_FIELD_NUMBER: _ClassVar[int]
+    ARCHIVE_ERROR_FIELD_NUMBER: _ClassVar[int]
+    STORE_ERROR_FIELD_NUMBER: _ClassVar[int]
     files_indexed: int
     files_pending: int
     files_failed: int
@@ -78,7 +81,10 @@ class StatusReply(_message.Message):
     scan: Progress
     retrain: Progress
     settled: bool
-    def __init__(self, files_indexed: _Optional[int] = ..., files_pending: _Optional[int] = ..., files_failed: _Optional[int] = ..., frames: _Optional[int] = ..., samples: _Optional[int] = ..., generation: _Optional[int] = ..., grid: _Optional[_Union[Grid, _Mapping]] = ..., staleness: _Optional[int] = ..., training: _Optional[bool] = ..., archive: _Optional[str] = ..., version: _Optional[str] = ..., scan: _Optional[_Union[Progress, _Mapping]] = ..., retrain: _Optional[_Union[Progress, _Mapping]] = ..., settled: _Optional[bool] = ...) -> None: ...
+    archive_state: str
+    archive_error: str
+    store_error: str
+    def __init__(self, files_indexed: _Optional[int] = ..., files_pending: _Optional[int] = ..., files_failed: _Optional[int] = ..., frames: _Optional[int] = ..., samples: _Optional[int] = ..., generation: _Optional[int] = ..., grid: _Optional[_Union[Grid, _Mapping]] = ..., staleness: _Optional[int] = ..., training: _Optional[bool] = ..., archive: _Optional[str] = ..., version: _Optional[str] = ..., scan: _Optional[_Union[Progress, _Mapping]] = ..., retrain: _Optional[_Union[Progress, _Mapping]] = ..., settled: _Optional[bool] = ..., archive_state: _Optional[str] = ..., archive_error: _Optional[str] = ..., store_error: _Optional[str] = ...) -> None: ...
 
 class ListFilesRequest(_message.Message):
     __slots__ = ("offset", "limit", "filter")

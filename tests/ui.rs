@@ -4,9 +4,10 @@
 //! the page against those answers (see the script for the checks). Screenshots land in
 //! `target/ui-screenshots/`.
 //!
-//! Needs `/usr/bin/chromium` (Debian's `chromium`), `node`, and `npm ci --prefix tests/ui`;
-//! `.ci/run` installs them. Without them the test fails under `CI=true` and is skipped
-//! (with a notice) elsewhere.
+//! Needs `/usr/bin/chromium` (Debian's `chromium`), `node`, and `npm ci --prefix tests/ui`
+//! (run by the test itself when npm is there); `.ci/run` installs them. Without them the
+//! test fails, naming the command that sets it up: a browser test that did not run never
+//! reads as a pass.
 
 use motionmap_client::Client;
 use motionmap_engine::synth;
@@ -22,20 +23,47 @@ fn ui_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/ui")
 }
 
-/// What the browser test needs but is missing, if anything.
-fn missing_tools() -> Option<String> {
+/// Makes sure the browser test can run: Chromium, node, and the Playwright driver, which it
+/// installs itself (`npm ci --prefix tests/ui`) when npm is there. Otherwise the reason,
+/// naming the one command that sets it up: the test then fails, it never passes unrun.
+fn set_up_tools() -> Result<(), String> {
     if !Path::new(CHROMIUM).exists() {
-        return Some(format!(
-            "{CHROMIUM} is missing (apt-get install -y chromium)"
+        return Err(format!(
+            "{CHROMIUM} is missing: install it with `apt-get install -y chromium`"
         ));
     }
-    if !ui_dir().join("node_modules/playwright-core").is_dir() {
-        return Some("tests/ui/node_modules is missing (npm ci --prefix tests/ui)".into());
+    let works = |cmd: &str| {
+        std::process::Command::new(cmd)
+            .arg("--version")
+            .output()
+            .is_ok_and(|o| o.status.success())
+    };
+    if !works("node") {
+        return Err("node is not on PATH: install it with `apt-get install -y nodejs npm`".into());
     }
-    match std::process::Command::new("node").arg("--version").output() {
-        Ok(o) if o.status.success() => None,
-        _ => Some("node is not on PATH".into()),
+    if ui_dir().join("node_modules/playwright-core").is_dir() {
+        return Ok(());
     }
+    if !works("npm") {
+        return Err(
+            "tests/ui/node_modules is missing and npm is not on PATH: install npm, then run \
+             `npm ci --prefix tests/ui`"
+                .into(),
+        );
+    }
+    eprintln!("tests/ui/node_modules is missing: running `npm ci --prefix tests/ui`");
+    let out = std::process::Command::new("npm")
+        .args(["ci", "--prefix"])
+        .arg(ui_dir())
+        .output()
+        .map_err(|e| format!("`npm ci --prefix tests/ui` could not start: {e}"))?;
+    if !out.status.success() || !ui_dir().join("node_modules/playwright-core").is_dir() {
+        return Err(format!(
+            "`npm ci --prefix tests/ui` failed; run it by hand to see why:\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        ));
+    }
+    Ok(())
 }
 
 async fn wait_for_map(client: &Client, daemon: &Daemon, files: u64) -> pb::StatusReply {
@@ -115,12 +143,8 @@ fn run_browser_test(daemon: &Daemon, expected: &Path, shots: &Path) -> (bool, St
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn web_ui_in_headless_chromium() {
-    if let Some(what) = missing_tools() {
-        if std::env::var("CI").is_ok_and(|v| v == "true") {
-            panic!("CI=true but the browser test cannot run: {what}");
-        }
-        eprintln!("notice: skipping the web UI browser test: {what}");
-        return;
+    if let Err(what) = set_up_tools() {
+        panic!("the browser test cannot run: {what}");
     }
 
     let dir = temp_dir("ui");
@@ -137,8 +161,16 @@ async fn web_ui_in_headless_chromium() {
     let map = client.get_map().await.expect("map");
     let grid = map.grid.unwrap();
     let nx = grid.nx as i64;
-    let icons: Vec<u32> = map.clusters.iter().map(|c| c.icon_node).collect();
-    assert!(icons.len() >= 2, "the map needs two clusters: {map:?}");
+    // The page opens on the overview level: its icons are the ones to click.
+    let overview = map.levels.first().expect("the map has cluster levels");
+    let icons: Vec<u32> = overview.icons.clone();
+    assert!(icons.len() >= 2, "the overview needs two clusters: {map:?}");
+    let paper = map.levels.last().unwrap();
+    assert_eq!(
+        paper.icons,
+        map.clusters.iter().map(|c| c.icon_node).collect::<Vec<_>>(),
+        "the last level is the paper's clustering"
+    );
 
     // The page widens T by the map's `t_step`; threshold k is `k × t_step` as the page
     // computes it (in f64, then sent as text the daemon parses as f32).
@@ -259,6 +291,9 @@ async fn web_ui_in_headless_chromium() {
         "generation": status.generation,
         "grid": {"nx": grid.nx, "ny": grid.ny},
         "icon_nodes": icons,
+        "levels": map.levels.iter().map(|l| json!({
+            "clusters": l.clusters, "labels": l.labels, "icons": l.icons,
+        })).collect::<Vec<_>>(),
         "hover_node": hover,
         "keys": [k1, k2],
         "search": {

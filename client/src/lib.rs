@@ -470,7 +470,22 @@ impl Client {
 
     /// The whole map with cluster icons and borders, PNG bytes. `cell` 0 means 48 pixels.
     pub async fn render_map(&self, generation: u64, cell: u32) -> Result<Vec<u8>, ClientError> {
-        let request = RenderMapRequest { generation, cell };
+        self.render_map_level(generation, cell, None).await
+    }
+
+    /// [`Client::render_map`] drawing cluster level `level` (0 the overview, see
+    /// `MapReply.levels`); `None` the last level, the paper's clustering.
+    pub async fn render_map_level(
+        &self,
+        generation: u64,
+        cell: u32,
+        level: Option<u32>,
+    ) -> Result<Vec<u8>, ClientError> {
+        let request = RenderMapRequest {
+            generation,
+            cell,
+            level,
+        };
         let mut rpc = self.inner.clone();
         let reply = rpc.render_map(self.request(request)).await;
         Ok(reply.map_err(|s| self.error(s))?.into_inner().png)

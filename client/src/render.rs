@@ -5,7 +5,7 @@
 pub use motionmap_proto::json::*;
 
 use motionmap_proto::{
-    Event, FileInfo, Grid, LocateReply, RetrainProgress, SearchReply, StatusReply, event,
+    Event, FileInfo, Grid, LocateReply, MapReply, RetrainProgress, SearchReply, StatusReply, event,
 };
 
 fn plural(n: u64, one: &str, many: &str) -> String {
@@ -133,6 +133,32 @@ pub fn search_text(reply: &SearchReply) -> String {
             "{:<file_width$}  {range:>range_width$}  ({})\n",
             segment.file,
             plural(frames, "frame", "frames"),
+        ));
+    }
+    out
+}
+
+/// `clusters`: one line per level, overview first, with its cluster count and icons.
+pub fn clusters_text(map: &MapReply) -> String {
+    let (nx, ny) = map.grid.as_ref().map_or((0, 0), |g| (g.nx, g.ny));
+    let mut out = format!(
+        "generation {}: {nx} × {ny} map, {}\n",
+        map.generation,
+        plural(map.levels.len() as u64, "level", "levels")
+    );
+    let last = map.levels.len().saturating_sub(1);
+    for (i, level) in map.levels.iter().enumerate() {
+        let what = match i {
+            0 if last == 0 => " (overview, the paper's)",
+            0 => " (overview)",
+            i if i == last => " (the paper's)",
+            _ => "",
+        };
+        let icons: Vec<String> = level.icons.iter().map(u32::to_string).collect();
+        out.push_str(&format!(
+            "level {i}{what}: {}, icons {}\n",
+            plural(u64::from(level.clusters), "cluster", "clusters"),
+            icons.join(",")
         ));
     }
     out

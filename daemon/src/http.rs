@@ -14,12 +14,12 @@
 //!
 //! | request | reply |
 //! | --- | --- |
-//! | `GET /` (and `/app.js`, `/style.css`) | the page |
+//! | `GET /` (and `/app.js`, `/levels.js`, `/style.css`) | the page |
 //! | `GET /api/status` | as `motionmap status --json` |
 //! | `GET /api/map` | `{generation, grid: {nx, ny}, labels: [label per node], borders: [bool per node], clusters: [{label, icon_node, nodes}], frame_counts: [per node], quantization_error, topographic_error, samples, neighbour_distance, t_step}` |
 //! | `GET /api/files?offset=&limit=&filter=` | `{total, offset, files: [...]}`, each file as in `motionmap files --json`; `limit` ≤ 1000, default 200 |
 //! | `GET /api/icon/{node}.png?view=front\|side\|top&size=&generation=` | PNG; with a `generation` it is immutable (`Cache-Control: max-age=1 year, immutable` and an `ETag`), without one `no-cache` |
-//! | `GET /api/map.png?cell=&generation=` | PNG of the whole map (its frame counts change as takes are indexed: cached for a minute with a `generation`, else `no-cache`) |
+//! | `GET /api/map.png?cell=&generation=&level=` | PNG of the whole map (its frame counts change as takes are indexed: cached for a minute with a `generation`, else `no-cache`) |
 //! | `GET /api/trajectory.png?file=&cell=&subdivision=&generation=` | PNG of the map with the take's trajectory through virtual nodes |
 //! | `GET /api/trajectory?file=&generation=` | `{generation, file, frames, frame_time, runs: [[node, first, last], ...]}`: the node of every frame, run-length coded (`GetFileNodes`) |
 //! | `GET /api/locate?file=&frame=` | as `motionmap locate --json` |
@@ -49,6 +49,7 @@ use std::sync::Arc;
 
 const INDEX_HTML: &str = include_str!("../ui/index.html");
 const APP_JS: &str = include_str!("../ui/app.js");
+const LEVELS_JS: &str = include_str!("../ui/levels.js");
 const STYLE_CSS: &str = include_str!("../ui/style.css");
 
 /// Default and largest page of `/api/search`.
@@ -65,6 +66,7 @@ pub fn router(archive: Arc<Archive>) -> Router {
         .route("/", get(index))
         .route("/index.html", get(index))
         .route("/app.js", get(app_js))
+        .route("/levels.js", get(levels_js))
         .route("/style.css", get(style_css))
         .route("/api/status", get(status))
         .route("/api/map", get(map))
@@ -349,6 +351,10 @@ async fn app_js() -> Response {
     asset("text/javascript; charset=utf-8", APP_JS)
 }
 
+async fn levels_js() -> Response {
+    asset("text/javascript; charset=utf-8", LEVELS_JS)
+}
+
 async fn style_css() -> Response {
     asset("text/css; charset=utf-8", STYLE_CSS)
 }
@@ -424,8 +430,9 @@ async fn icon(
 }
 
 async fn map_png(State(a): State<Shared>, p: Params) -> ApiResult {
-    p.only(&["cell", "generation"])?;
-    let picture = MapPicture::new(p.generation()?, p.u32_or("cell", 0)?)?;
+    p.only(&["cell", "generation", "level"])?;
+    let level = p.parsed("level", "a whole number ≥ 0")?;
+    let picture = MapPicture::new(p.generation()?, p.u32_or("cell", 0)?)?.at_level(level);
     let pinned = picture.generation != 0;
     let png = run(&a, move |a| a.map_png(&picture)).await?;
     let mut r = png_response(png, None);

@@ -163,15 +163,24 @@ pub struct MapPicture {
     pub generation: u64,
     /// Pixels per node cell.
     pub cell: u32,
+    /// The cluster level to draw (0 the overview); `None` the last, the paper's. Checked
+    /// against the generation's levels when drawn (their number depends on the map).
+    pub level: Option<u32>,
 }
 
 impl MapPicture {
-    /// `cell` 0 means 48.
+    /// `cell` 0 means 48; the paper's clustering.
     pub fn new(generation: u64, cell: u32) -> Result<MapPicture> {
         Ok(MapPicture {
             generation,
             cell: sized(cell, 48, MAX_CELL, "cell")?,
+            level: None,
         })
+    }
+
+    /// The same picture of cluster level `level`.
+    pub fn at_level(self, level: Option<u32>) -> MapPicture {
+        MapPicture { level, ..self }
     }
 }
 

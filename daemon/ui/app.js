@@ -2,6 +2,9 @@
 // an ordered key sequence built by clicking, threshold widening, results with animated
 // stick-figure previews and BVH downloads, and a take's trajectory over the map.
 // Plain modern JS, no framework; everything comes from the daemon's /api (see http.rs).
+// The map opens on the overview level of the clusters (levels.js) and zooms into regions.
+
+import { levelsOf, levelName, regionView, inView, mainPostures } from '/levels.js';
 
 const RESULTS_PAGE = 20;
 const FILES_PAGE = 25;
@@ -18,6 +21,9 @@ const state = {
   map: null, // /api/map reply
   generation: 0, // of the loaded map
   cell: 32, // pixels per node
+  levels: null, // levelsOf(map): the daemon's cluster levels, then single nodes
+  level: 0, // shown level, 0 the overview
+  view: null, // shown part of the grid, in nodes: {x0, y0, w, h}
   keys: [],
   threshold: 0,
   steps: 0,
@@ -136,6 +142,9 @@ function sizeCanvas(canvas, w, h) {
 async function loadMap() {
   const m = await api('/api/map');
   state.map = m;
+  state.levels = levelsOf(m);
+  state.level = 0;
+  state.view = { x0: 0, y0: 0, w: m.grid.nx, h: m.grid.ny };
   state.generation = m.generation;
   state.keys = [];
   state.threshold = 0;
@@ -144,27 +153,85 @@ async function loadMap() {
   state.trajectory = null;
   state.hover = -1;
   $('banner').hidden = true;
-  const { nx, ny } = m.grid;
-  const width = $('map').parentElement.clientWidth - 2;
-  state.cell = Math.max(10, Math.min(64, Math.floor(Math.min(width, 760) / Math.max(nx, ny))));
-  const w = nx * state.cell;
-  const h = ny * state.cell;
-  const el = $('map');
-  el.style.width = `${w}px`;
-  el.style.height = `${h}px`;
-  Object.assign(el.dataset, { nx, ny, cell: state.cell, generation: m.generation });
   $('map-wait').hidden = true;
-  drawBase(w, h);
-  placeIcons();
-  sizeCanvas($('map-overlay'), w, h);
-  $('map-meta').textContent = `${nx}×${ny} nodes · ${m.clusters.length} clusters · generation ${m.generation}`;
+  layout();
   $('step-info').textContent = `step ${m.t_step.toPrecision(3)} = half the median neighbour distance (${m.neighbour_distance.toPrecision(3)})`;
   renderKeys();
   renderThreshold();
   renderResults();
   drawOverlay();
-  el.dataset.ready = '1';
+  $('map').dataset.ready = '1';
   loadFiles();
+}
+
+/// Sizes and draws the map for the current level and view.
+function layout() {
+  const m = state.map;
+  const { nx, ny } = m.grid;
+  const v = state.view;
+  const full = v.w === nx && v.h === ny;
+  const width = $('map').parentElement.clientWidth - 2;
+  state.cell = Math.max(10, Math.min(full ? 64 : 112, Math.floor(Math.min(width, 760) / Math.max(v.w, v.h))));
+  const w = v.w * state.cell;
+  const h = v.h * state.cell;
+  const el = $('map');
+  el.style.width = `${w}px`;
+  el.style.height = `${h}px`;
+  const level = state.levels[state.level];
+  Object.assign(el.dataset, {
+    nx, ny, cell: state.cell, generation: m.generation, level: state.level,
+    levels: state.levels.length, clusters: level.clusters, view: `${v.x0},${v.y0},${v.w},${v.h}`,
+  });
+  drawBase(w, h);
+  placeIcons();
+  sizeCanvas($('map-overlay'), w, h);
+  const paper = state.levels[state.levels.length - 2];
+  $('map-meta').textContent = `${nx}×${ny} nodes · ${paper.clusters} clusters (paper's) · generation ${m.generation}`;
+  renderLevels();
+  drawOverlay();
+}
+
+/// The level bar: one button per level, the shown one pressed; "whole map" when zoomed.
+function renderLevels() {
+  const bar = $('levels');
+  bar.replaceChildren();
+  state.levels.forEach((l, i) => {
+    const b = document.createElement('button');
+    b.type = 'button';
+    b.className = 'small level';
+    b.dataset.level = i;
+    b.textContent = levelName(state.levels, i);
+    b.title = l.nodes ? 'every node is its own region' : `${l.clusters} clusters`;
+    b.setAttribute('aria-pressed', String(i === state.level));
+    b.addEventListener('click', () => { state.level = i; layout(); });
+    bar.append(b);
+  });
+  const { nx, ny } = state.map.grid;
+  const v = state.view;
+  const zoomed = v.w !== nx || v.h !== ny;
+  const out = document.createElement('button');
+  out.type = 'button';
+  out.id = 'zoom-out';
+  out.className = 'small';
+  out.textContent = '⤢ whole map';
+  out.disabled = !zoomed;
+  out.addEventListener('click', () => zoomOut());
+  bar.append(out);
+}
+
+/// Zooms into region `label` of the shown level: its part of the map, one level finer.
+function zoomInto(label) {
+  const level = state.levels[state.level];
+  state.view = regionView(state.map, level, label);
+  state.level = Math.min(state.levels.length - 1, state.level + 1);
+  layout();
+}
+
+function zoomOut() {
+  const { nx, ny } = state.map.grid;
+  state.view = { x0: 0, y0: 0, w: nx, h: ny };
+  state.level = Math.max(0, state.level - 1);
+  layout();
 }
 
 function drawBase(w, h) {
@@ -172,11 +239,16 @@ function drawBase(w, h) {
   const { nx, ny } = m.grid;
   const c = state.cell;
   const ctx = sizeCanvas($('map-base'), w, h);
+  viewTransform(ctx);
+  const level = state.levels[state.level];
+  const labels = level.labels;
   const maxCount = Math.max(0, ...m.frame_counts);
   for (let y = 0; y < ny; y++) {
     for (let x = 0; x < nx; x++) {
       const n = y * nx + x;
-      ctx.fillStyle = labelColour(m.labels[n], m.frame_counts[n], maxCount);
+      // Single nodes are tinted by their paper's cluster.
+      const l = level.nodes ? state.levels[state.levels.length - 2].labels[n] : labels[n];
+      ctx.fillStyle = labelColour(l, m.frame_counts[n], maxCount);
       ctx.fillRect(x * c, y * c, c, c);
     }
   }
@@ -184,13 +256,13 @@ function drawBase(w, h) {
   ctx.strokeStyle = 'rgba(0,0,0,0.06)';
   ctx.lineWidth = 1;
   ctx.beginPath();
-  for (let x = 1; x < nx; x++) { ctx.moveTo(x * c + 0.5, 0); ctx.lineTo(x * c + 0.5, h); }
-  for (let y = 1; y < ny; y++) { ctx.moveTo(0, y * c + 0.5); ctx.lineTo(w, y * c + 0.5); }
+  for (let x = 1; x < nx; x++) { ctx.moveTo(x * c + 0.5, 0); ctx.lineTo(x * c + 0.5, ny * c); }
+  for (let y = 1; y < ny; y++) { ctx.moveTo(0, y * c + 0.5); ctx.lineTo(nx * c, y * c + 0.5); }
   ctx.stroke();
-  // Ridge (border) nodes of the paper's clustering: a small grey dot.
+  // Ridge (border) nodes of the paper's clustering, on its own level: a small grey dot.
   ctx.fillStyle = 'rgba(60,60,70,0.35)';
   for (let n = 0; n < nx * ny; n++) {
-    if (!m.borders[n]) continue;
+    if (state.level !== state.levels.length - 2 || !m.borders[n]) continue;
     const [cx, cy] = nodeCentre(n);
     ctx.beginPath();
     ctx.arc(cx, cy, Math.max(1.5, c * 0.07), 0, 2 * Math.PI);
@@ -204,20 +276,28 @@ function drawBase(w, h) {
   for (let y = 0; y < ny; y++) {
     for (let x = 0; x < nx; x++) {
       const n = y * nx + x;
-      if (x + 1 < nx && m.labels[n] !== m.labels[n + 1]) {
+      if (x + 1 < nx && labels[n] !== labels[n + 1]) {
         ctx.moveTo((x + 1) * c, y * c);
         ctx.lineTo((x + 1) * c, (y + 1) * c);
       }
-      if (y + 1 < ny && m.labels[n] !== m.labels[n + nx]) {
+      if (y + 1 < ny && labels[n] !== labels[n + nx]) {
         ctx.moveTo(x * c, (y + 1) * c);
         ctx.lineTo((x + 1) * c, (y + 1) * c);
       }
     }
   }
   ctx.stroke();
+  ctx.setTransform(window.devicePixelRatio || 1, 0, 0, window.devicePixelRatio || 1, 0, 0);
   ctx.strokeStyle = '#2a2a2e';
   ctx.lineWidth = 1;
   ctx.strokeRect(0.5, 0.5, w - 1, h - 1);
+}
+
+/// Shifts a canvas (already scaled for the device) so that grid-space drawing lands in view.
+function viewTransform(ctx) {
+  const dpr = window.devicePixelRatio || 1;
+  const v = state.view;
+  ctx.setTransform(dpr, 0, 0, dpr, -v.x0 * state.cell * dpr, -v.y0 * state.cell * dpr);
 }
 
 /**
@@ -232,7 +312,7 @@ function iconHalfSizes(centres, sizes, width, height, maxHalf, gap) {
   const half = new Array(centres.length).fill(null);
   for (const i of order) {
     const [x, y] = centres[i];
-    let h = Math.min(maxHalf, x, y, width - x, height - y);
+    let h = Math.min(Array.isArray(maxHalf) ? maxHalf[i] : maxHalf, x, y, width - x, height - y);
     for (let j = 0; j < centres.length; j++) {
       if (j === i) continue;
       const d = Math.max(Math.abs(centres[j][0] - x), Math.abs(centres[j][1] - y));
@@ -243,16 +323,33 @@ function iconHalfSizes(centres, sizes, width, height, maxHalf, gap) {
   return half;
 }
 
+// Icons of more than this many regions in view are not drawn (zoom in to see them).
+const MAX_ICONS = 900;
+
 function placeIcons() {
   const box = $('icons');
   box.replaceChildren();
   const c = state.cell;
-  const { nx, ny } = state.map.grid;
-  const clusters = state.map.clusters;
-  const centres = clusters.map((cl) => nodeCentre(cl.icon_node));
-  const half = iconHalfSizes(centres, clusters.map((cl) => cl.nodes), nx * c, ny * c,
-    Math.min(36, Math.max(14, Math.round(c * 0.7))), 2);
-  clusters.forEach((cl, i) => {
+  const v = state.view;
+  const level = state.levels[state.level];
+  const shown = [];
+  level.icons.forEach((node, label) => { if (inView(state.map, v, node)) shown.push(label); });
+  $('map').dataset.icons = shown.length > MAX_ICONS ? 0 : shown.length;
+  $('map-note').textContent = shown.length > MAX_ICONS
+    ? `${fmt(shown.length)} nodes in view: zoom into a region to see their postures` : '';
+  if (shown.length > MAX_ICONS) return;
+  const ox = v.x0 * c;
+  const oy = v.y0 * c;
+  const centres = shown.map((l) => {
+    const [x, y] = nodeCentre(level.icons[l]);
+    return [x - ox, y - oy];
+  });
+  const sizes = shown.map((l) => level.stats[l].nodes);
+  // A region's icon may grow with the region (about half its side), from 14 px to 96 px.
+  const maxHalf = sizes.map((n) => Math.min(96, Math.max(14, Math.round(c * Math.max(0.7, 0.5 * Math.sqrt(n))))));
+  const half = iconHalfSizes(centres, sizes, v.w * c, v.h * c, maxHalf, 2);
+  shown.forEach((label, i) => {
+    const node = level.icons[label];
     const [cx, cy] = centres[i];
     const size = 2 * half[i];
     const img = document.createElement('img');
@@ -261,15 +358,33 @@ function placeIcons() {
     img.decoding = 'async';
     img.width = size;
     img.height = size;
-    img.src = iconUrl(cl.icon_node, 'front', 96);
-    img.alt = `cluster ${cl.label} (node ${cl.icon_node})`;
-    img.title = `cluster ${cl.label}: icon node ${cl.icon_node}, ${cl.nodes} nodes`;
-    img.dataset.node = cl.icon_node;
-    img.dataset.label = cl.label;
+    img.src = iconUrl(node, 'front', size > 96 ? 192 : 96);
+    img.alt = `cluster ${label} (node ${node})`;
+    img.title = level.nodes ? `node ${node}`
+      : `cluster ${label} of ${level.clusters}: icon node ${node}, ${level.stats[label].nodes} nodes`;
+    img.dataset.node = node;
+    img.dataset.label = label;
     // Centred on the icon node (iconHalfSizes keeps it inside the map).
     img.style.left = `${Math.round(cx - half[i])}px`;
     img.style.top = `${Math.round(cy - half[i])}px`;
     box.append(img);
+    // Regions of more than one node can be zoomed into.
+    if (!level.nodes && level.stats[label].nodes > 1 && size >= 20) {
+      const zoom = document.createElement('button');
+      zoom.type = 'button';
+      zoom.className = 'zoom';
+      zoom.textContent = '+';
+      zoom.title = `zoom into cluster ${label}`;
+      zoom.setAttribute('aria-label', `zoom into cluster ${label}`);
+      zoom.dataset.label = label;
+      zoom.style.left = `${Math.round(cx + half[i] - 16)}px`;
+      zoom.style.top = `${Math.round(cy - half[i])}px`;
+      zoom.addEventListener('click', (e) => {
+        e.stopPropagation();
+        zoomInto(label);
+      });
+      box.append(zoom);
+    }
   });
 }
 
@@ -283,7 +398,9 @@ function drawOverlay() {
   const c = state.cell;
   const canvas = $('map-overlay');
   const ctx = canvas.getContext('2d');
-  ctx.clearRect(0, 0, nx * c, ny * c);
+  ctx.setTransform(1, 0, 0, 1, 0, 0);
+  ctx.clearRect(0, 0, canvas.width, canvas.height);
+  viewTransform(ctx);
   // Expanded node sets of the keys (from the search reply), one colour per key.
   const expanded = state.search ? state.search.expanded : [];
   let shaded = 0;
@@ -397,14 +514,13 @@ function drawTrajectory(ctx) {
   ctx.fillRect(ex - r * 0.8, ey - r * 0.8, r * 1.6, r * 1.6);
 }
 
+// The node under the pointer, also under an icon (a large icon covers many nodes, and any
+// node can be a key).
 function nodeAt(event) {
   const el = $('map');
-  if (event.target.classList && event.target.classList.contains('icon')) {
-    return Number(event.target.dataset.node);
-  }
   const rect = el.getBoundingClientRect();
-  const x = Math.floor((event.clientX - rect.left) / state.cell);
-  const y = Math.floor((event.clientY - rect.top) / state.cell);
+  const x = Math.floor((event.clientX - rect.left) / state.cell) + state.view.x0;
+  const y = Math.floor((event.clientY - rect.top) / state.cell) + state.view.y0;
   const { nx, ny } = state.map.grid;
   if (x < 0 || y < 0 || x >= nx || y >= ny) return -1;
   return y * nx + x;
@@ -425,11 +541,44 @@ function showPreview(node) {
   $('preview').dataset.node = node;
   $('preview-node').textContent =
     `node ${node} (x ${x}, y ${y}) · cluster ${m.labels[node]} · ${fmt(m.frame_counts[node])} frames`;
+  showRegion(node);
   for (const view of ['front', 'side', 'top']) {
     const img = $(`view-${view}`);
     img.src = iconUrl(node, view, 128);
     img.alt = `node ${node} from the ${view}`;
     img.dataset.node = node;
+  }
+}
+
+/// The hovered node's region at the shown level and its main postures, as a strip.
+function showRegion(node) {
+  const level = state.levels[state.level];
+  const label = level.labels[node];
+  const strip = $('region-strip');
+  if (strip.dataset.level === String(state.level) && strip.dataset.label === String(label)) return;
+  strip.dataset.level = state.level;
+  strip.dataset.label = label;
+  strip.replaceChildren();
+  if (level.nodes) {
+    $('region-info').textContent = '';
+    strip.dataset.nodes = '';
+    return;
+  }
+  const st = level.stats[label];
+  const postures = mainPostures(state.map, state.levels, state.level, label);
+  strip.dataset.nodes = postures.join(',');
+  $('region-info').textContent =
+    `region ${label} of ${level.clusters} · ${fmt(st.nodes)} nodes · ${fmt(st.frames)} frames · main postures:`;
+  for (const p of postures) {
+    const img = document.createElement('img');
+    img.src = iconUrl(p, 'front', 96);
+    img.width = 48;
+    img.height = 48;
+    img.alt = `node ${p}`;
+    img.title = `node ${p}: click to add it as a key`;
+    img.dataset.node = p;
+    img.addEventListener('click', () => addKey(p));
+    strip.append(img);
   }
 }
 
@@ -1081,6 +1230,17 @@ function wire() {
     const node = nodeAt(e);
     if (node >= 0) addKey(node);
   });
+  // The wheel zooms: into the region under the pointer, or back out to the whole map.
+  map.addEventListener('wheel', (e) => {
+    if (!state.map) return;
+    e.preventDefault();
+    const node = nodeAt(e);
+    if (e.deltaY < 0 && node >= 0 && !state.levels[state.level].nodes) {
+      zoomInto(state.levels[state.level].labels[node]);
+    } else if (e.deltaY > 0) {
+      zoomOut();
+    }
+  }, { passive: false });
   map.addEventListener('mouseleave', () => {
     state.hover = -1;
     drawOverlay();

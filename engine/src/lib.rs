@@ -14,6 +14,7 @@ pub mod bmu;
 pub mod bvh;
 pub mod cluster;
 pub mod index;
+pub mod levels;
 pub mod map;
 pub mod pose;
 pub mod render;

@@ -165,6 +165,24 @@ pub fn map_json(m: &MapReply) -> Value {
         "samples": m.samples,
         "neighbour_distance": f32_value(m.neighbour_distance),
         "t_step": f32_value(m.t_step),
+        "levels": levels_json(m),
+    })
+}
+
+/// The cluster levels, overview first: `[{clusters, labels: [per node], icons: [per cluster]}]`.
+pub fn levels_json(m: &MapReply) -> Value {
+    m.levels
+        .iter()
+        .map(|l| json!({"clusters": l.clusters, "labels": l.labels, "icons": l.icons}))
+        .collect()
+}
+
+/// `motionmap clusters --json`: `{generation, grid: {nx, ny}, levels: [...]}`.
+pub fn clusters_json(m: &MapReply) -> Value {
+    json!({
+        "generation": m.generation,
+        "grid": grid_json(m.grid.as_ref()),
+        "levels": levels_json(m),
     })
 }
 

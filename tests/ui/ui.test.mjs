@@ -102,7 +102,67 @@ try {
   const views = await page.$$eval('#preview .views img', (els) => els.map((e) => e.getAttribute('src')));
   assert.equal(views.length, 3);
   ok(`hovering node ${hover} shows its front, side and top views`);
+  // ... and its overview region's main postures, each a node of that region.
+  const levels = expected.levels;
+  const region = levels[0].labels[hover];
+  await page.waitForSelector(`#region-strip[data-level="0"][data-label="${region}"]`);
+  const strip = (await page.getAttribute('#region-strip', 'data-nodes')).split(',').map(Number);
+  assert.ok(strip.length >= 1 && strip.includes(levels[0].icons[region]), `strip ${strip} holds the region's icon`);
+  for (const n of strip) assert.equal(levels[0].labels[n], region, `strip posture ${n} lies in region ${region}`);
+  await page.waitForFunction(() => [...document.querySelectorAll('#region-strip img')].every((i) => i.complete && i.naturalWidth > 0));
+  ok(`hovering shows region ${region}'s ${strip.length} main postures`);
   await shot('02-hover.png');
+
+  // --- Levels: the overview first, then every level down to single nodes --------------
+  const pressed = async () => page.$$eval('#levels .level', (els) => els.map((e) => e.getAttribute('aria-pressed')));
+  assert.equal((await pressed()).length, levels.length + 1, 'one button per level, and single nodes');
+  assert.equal((await pressed())[0], 'true', 'the page opens on the overview');
+  assert.ok(levels[0].clusters <= 24, `the overview has ${levels[0].clusters} clusters`);
+  const shownIcons = async () => (await page.$$eval('img.icon', (els) => els.map((e) => Number(e.dataset.node)))).sort((a, b) => a - b);
+  const last = levels.length - 1;
+  await page.click(`#levels .level[data-level="${last}"]`);
+  await page.waitForSelector(`#map[data-level="${last}"]`);
+  assert.deepEqual(await shownIcons(), [...levels[last].icons].sort((a, b) => a - b), "the paper's level shows the paper's icons");
+  await shot('03-paper-level.png');
+  if (expected.grid.nx * expected.grid.ny <= 900) {
+    await page.click(`#levels .level[data-level="${levels.length}"]`);
+    await page.waitForSelector(`#map[data-level="${levels.length}"]`);
+    assert.equal((await shownIcons()).length, expected.grid.nx * expected.grid.ny, 'the nodes level shows every node');
+  }
+  await page.click('#levels .level[data-level="0"]');
+  await page.waitForSelector('#map[data-level="0"]');
+  assert.deepEqual(await shownIcons(), [...expected.icon_nodes].sort((a, b) => a - b), 'back on the overview');
+  ok(`levels ${levels.map((l) => l.clusters).join(' → ')} → single nodes, stepped through`);
+
+  // --- Zoom into the largest overview region: its part of the map, one level finer -----
+  const sizes = levels[0].icons.map((_, l) => levels[0].labels.filter((x) => x === l).length);
+  const big = sizes.indexOf(Math.max(...sizes));
+  await page.click(`.zoom[data-label="${big}"]`);
+  await page.waitForSelector('#map[data-level="1"]');
+  const [vx, vy, vw, vh] = (await page.getAttribute('#map', 'data-view')).split(',').map(Number);
+  const gx = (n) => n % expected.grid.nx;
+  const gy = (n) => Math.floor(n / expected.grid.nx);
+  levels[0].labels.forEach((l, n) => {
+    if (l === big) assert.ok(gx(n) >= vx && gx(n) < vx + vw && gy(n) >= vy && gy(n) < vy + vh, `node ${n} of the region is in view`);
+  });
+  const zoomedIcons = await shownIcons();
+  const finer = levels[Math.min(1, last)];
+  assert.ok(zoomedIcons.length >= 1, 'icons in the zoomed view');
+  for (const n of zoomedIcons) {
+    assert.ok(finer.icons.includes(n) || levels.length === 1, `icon ${n} is an icon of level 1`);
+    assert.ok(gx(n) >= vx && gx(n) < vx + vw && gy(n) >= vy && gy(n) < vy + vh, `icon ${n} in view`);
+  }
+  const zcell = Number(await page.getAttribute('#map', 'data-cell'));
+  assert.ok(zcell > cell, `zoomed cells are larger (${zcell} px > ${cell} px)`);
+  await shot('04-zoomed.png');
+  // A key at any node of the zoomed view: the one at the view's top-left corner.
+  const zbox = await page.locator('#map').boundingBox();
+  await page.mouse.click(zbox.x + zcell * 0.5, zbox.y + zcell * 0.5);
+  await page.waitForFunction((n) => [...document.querySelectorAll('#keys .chip')].map((e) => Number(e.dataset.node)).join() === String(n), vy * expected.grid.nx + vx);
+  await page.click('#clear-keys');
+  await page.click('#zoom-out');
+  await page.waitForSelector(`#map[data-level="0"][data-view="0,0,${expected.grid.nx},${expected.grid.ny}"]`);
+  ok(`zoomed into overview region ${big} (view ${vx},${vy} ${vw}×${vh}, ${zoomedIcons.length} icons of level 1), keyed a node there, zoomed out`);
 
   // --- Two keys: the results match the gRPC search ------------------------------------
   const [k1, k2] = expected.keys;

@@ -82,6 +82,8 @@ enum Command {
     Export(ExportArgs),
     /// Render the whole map, with cluster icons and borders, as PNG
     Map(MapArgs),
+    /// Show the map's cluster levels, from the overview to the paper's clustering
+    Clusters,
     /// Render a node's posture as a stick-figure PNG
     Icon(IconArgs),
     /// Render a file's trajectory over the map as PNG
@@ -145,12 +147,17 @@ struct SearchArgs {
     #[arg(
         long,
         value_name = "ID[,ID...]",
-        required = true,
+        required_unless_present = "at",
+        conflicts_with = "at",
         value_delimiter = ',',
         allow_negative_numbers = true,
         value_parser = parse_node
     )]
     keys: Vec<u32>,
+    /// A key as the node of a file's frame (what `locate` prints), e.g.
+    /// `--at cmu/take_001.bvh:100`; repeat for more keys, in order
+    #[arg(long, value_name = "PATH:FRAME", value_parser = parse_at)]
+    at: Vec<(String, u32)>,
     /// Expand each key to the nodes whose model vectors lie within T of it
     #[arg(
         long,
@@ -198,6 +205,10 @@ struct MapArgs {
     /// The map generation to draw (default: the current one)
     #[arg(long, value_name = "G", allow_negative_numbers = true, value_parser = generation_number)]
     generation: Option<u64>,
+    /// The cluster level to draw: 0 the overview, up to the paper's clustering (see
+    /// `motionmap clusters`; default: the paper's)
+    #[arg(long, value_name = "L", allow_negative_numbers = true, value_parser = whole)]
+    level: Option<u32>,
 }
 
 /// Viewpoints of a stick figure.
@@ -469,9 +480,15 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
             )
         }
         Command::Search(args) => {
+            let (mut g, mut keys) = (generation(args.generation), args.keys);
+            for (file, frame) in &args.at {
+                let located = client.locate(file, *frame).await?;
+                g = located.generation;
+                keys.push(located.node);
+            }
             let request = SearchRequest {
-                generation: generation(args.generation),
-                keys: args.keys,
+                generation: g,
+                keys,
                 threshold: args.threshold,
                 max_frames: args.max_frames.unwrap_or(0),
                 limit: args.limit.unwrap_or(0),
@@ -496,8 +513,18 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Command::Map(args) => {
             let g = generation(args.generation);
-            let png = client.render_map(g, args.cell.unwrap_or(0)).await?;
+            let png = client
+                .render_map_level(g, args.cell.unwrap_or(0), args.level)
+                .await?;
             save_png(json, &args.output, &png).await
+        }
+        Command::Clusters => {
+            let map = client.get_map().await?;
+            emit_either(
+                json,
+                || render::clusters_json(&map),
+                || render::clusters_text(&map),
+            )
         }
         Command::Icon(args) => {
             let g = generation(args.generation);
@@ -535,6 +562,18 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
     }
+}
+
+/// `PATH:FRAME` (the last colon splits, so a path may hold colons).
+fn parse_at(text: &str) -> Result<(String, u32), String> {
+    let (path, frame) = text
+        .rsplit_once(':')
+        .filter(|(p, _)| !p.is_empty())
+        .ok_or_else(|| format!("expected PATH:FRAME like cmu/take_001.bvh:100, got {text:?}"))?;
+    let frame = frame
+        .parse()
+        .map_err(|_| format!("expected a frame number after the colon in {text:?}"))?;
+    Ok((path.to_string(), frame))
 }
 
 /// The request `retrain` sends for these arguments.
@@ -823,6 +862,15 @@ mod tests {
         assert_eq!((a.keys, a.threshold), (vec![1, 2], 1.5));
 
         assert!(parse_err(&["search"]).contains("--keys"));
+        let cli = parse(&["search", "--at", "a:b/t.bvh:100", "--at", "t.bvh:7"]).unwrap();
+        let Command::Search(a) = cli.command else {
+            panic!()
+        };
+        assert_eq!(a.at, vec![("a:b/t.bvh".into(), 100), ("t.bvh".into(), 7)]);
+        assert!(a.keys.is_empty());
+        assert!(parse_err(&["search", "--at", "t.bvh"]).contains("PATH:FRAME"));
+        assert!(parse_err(&["search", "--at", "t.bvh:x"]).contains("frame number"));
+        assert!(parse_err(&["search", "--at", "t.bvh:1", "--keys", "2"]).contains("--keys"));
         assert!(parse_err(&["search", "--keys", "3,x"]).contains("expected a node id"));
         assert!(parse_err(&["search", "--keys", "3,,4"]).contains("expected a node id"));
         assert!(parse_err(&["search", "--keys", "-2"]).contains("expected a node id"));

@@ -21,6 +21,7 @@ use crate::error::{Error, Result};
 use crate::request::{Export, Page, Search};
 use crate::store::{FileRecord, FileState, GenerationRecord, Store};
 use motionmap_engine::index::{self, Index};
+use motionmap_engine::levels::Level;
 use motionmap_engine::samples::{SampleSet, Source};
 use motionmap_engine::som::{self, Trainer};
 use motionmap_engine::{bvh, pose};
@@ -119,6 +120,8 @@ pub struct FileNodes {
 #[derive(Debug, Clone)]
 pub struct MapView {
     pub record: Arc<GenerationRecord>,
+    /// Cluster levels, overview first, the record's clustering last.
+    pub levels: Arc<Vec<Level>>,
     pub frame_counts: Vec<u64>,
     /// d̃, the median distance between 4-neighbouring model vectors.
     pub neighbour_distance: f32,
@@ -365,6 +368,7 @@ impl Archive {
         let neighbour_distance = g.map().median_neighbour_distance();
         Ok(MapView {
             record: g.record.clone(),
+            levels: g.levels.clone(),
             frame_counts: g.frame_counts(),
             neighbour_distance,
             t_step: index::t_step(g.map()),

@@ -5,6 +5,7 @@
 use super::Archive;
 use crate::error::{Error, Result};
 use crate::request::{Icon, MapPicture, Trajectory};
+use motionmap_engine::cluster::Clustering;
 use motionmap_engine::map::Map;
 use motionmap_engine::render;
 
@@ -31,9 +32,26 @@ impl Archive {
         let view = self.map_view(picture.generation)?;
         let g = &view.record;
         let cell = fit_cell(&g.map, picture.cell);
+        let last = view.levels.len() - 1;
+        let clustering = match picture.level {
+            None => g.clustering.clone(),
+            Some(l) if l as usize == last => g.clustering.clone(),
+            Some(l) => {
+                let level = view.levels.get(l as usize).ok_or_else(|| {
+                    Error::BadArgument(format!(
+                        "level {l}: the map has levels 0..={last} (0 the overview)"
+                    ))
+                })?;
+                Clustering {
+                    labels: level.labels.clone(),
+                    borders: vec![false; level.labels.len()],
+                    icons: level.icons.clone(),
+                }
+            }
+        };
         Ok(render::map_png(
             &g.map,
-            &g.clustering,
+            &clustering,
             cell,
             Some(&view.frame_counts),
         )?)

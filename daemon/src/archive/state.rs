@@ -6,6 +6,7 @@ use crate::error::{Error, Result};
 use crate::store::{FileRecord, FileState, GenerationRecord};
 use motionmap_engine::bmu::BmuSearcher;
 use motionmap_engine::index::Index;
+use motionmap_engine::levels::{self, Level};
 use motionmap_engine::map::Map;
 use motionmap_engine::samples::SampleSet;
 use std::collections::{BTreeMap, BTreeSet, HashMap};
@@ -17,6 +18,8 @@ pub struct Generation {
     /// The trained map with its clustering and figures (shared: pictures render outside the
     /// lock).
     pub record: Arc<GenerationRecord>,
+    /// Cluster levels over the record's clustering, overview first (derived, not stored).
+    pub levels: Arc<Vec<Level>>,
     pub searcher: Arc<BmuSearcher>,
     pub index: Index,
     /// Node of every frame, per file id.
@@ -28,6 +31,7 @@ impl Generation {
     pub fn new(record: GenerationRecord, bmus: HashMap<u32, Arc<[u32]>>, index: Index) -> Self {
         Generation {
             searcher: Arc::new(BmuSearcher::new(&record.map)),
+            levels: Arc::new(levels::levels(&record.map, &record.clustering)),
             record: Arc::new(record),
             index,
             bmus,

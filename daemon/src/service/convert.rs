@@ -79,6 +79,15 @@ pub fn map(v: &MapView) -> pb::MapReply {
         samples: g.samples,
         neighbour_distance: v.neighbour_distance,
         t_step: v.t_step,
+        levels: v
+            .levels
+            .iter()
+            .map(|l| pb::ClusterLevel {
+                clusters: l.n_clusters() as u32,
+                labels: l.labels.clone(),
+                icons: l.icons.clone(),
+            })
+            .collect(),
     }
 }
 

@@ -147,7 +147,7 @@ impl pb::motion_map_server::MotionMap for Service {
         req: Request<pb::RenderMapRequest>,
     ) -> Result<Response<pb::Image>, Status> {
         let r = req.into_inner();
-        let picture = MapPicture::new(r.generation, r.cell)?;
+        let picture = MapPicture::new(r.generation, r.cell)?.at_level(r.level);
         let png = self.run(move |a| a.map_png(&picture)).await?;
         Ok(Response::new(convert::image(png)))
     }

@@ -1,0 +1,98 @@
+// Cluster levels on the web page (issue 17): the levels of /api/map (level 0 the overview,
+// the last the paper's clustering) plus a last "nodes" level where every node is its own
+// region; per-region figures; the region to zoom into; a region's main postures.
+// Pure functions of the map reply, no DOM.
+
+/// The levels to show: the daemon's, then one region per node.
+export function levelsOf(m) {
+  const n = m.grid.nx * m.grid.ny;
+  const levels = (m.levels && m.levels.length)
+    ? m.levels.map((l) => ({ clusters: l.clusters, labels: l.labels, icons: l.icons, nodes: false }))
+    : [{ clusters: m.clusters.length, labels: m.labels, icons: m.clusters.map((c) => c.icon_node), nodes: false }];
+  const identity = Array.from({ length: n }, (_, i) => i);
+  levels.push({ clusters: n, labels: identity, icons: identity, nodes: true });
+  for (const l of levels) l.stats = regionStats(m, l);
+  return levels;
+}
+
+/// Per region: node count, frames, grid bounding box.
+function regionStats(m, level) {
+  const { nx } = m.grid;
+  const stats = Array.from({ length: level.clusters }, () => ({
+    nodes: 0, frames: 0, x0: Infinity, y0: Infinity, x1: -1, y1: -1,
+  }));
+  level.labels.forEach((l, node) => {
+    const s = stats[l];
+    const x = node % nx;
+    const y = Math.floor(node / nx);
+    s.nodes++;
+    s.frames += m.frame_counts[node] || 0;
+    s.x0 = Math.min(s.x0, x);
+    s.y0 = Math.min(s.y0, y);
+    s.x1 = Math.max(s.x1, x);
+    s.y1 = Math.max(s.y1, y);
+  });
+  return stats;
+}
+
+/// Display name of level `i` of `levels`.
+export function levelName(levels, i) {
+  const l = levels[i];
+  if (l.nodes) return 'nodes';
+  if (i === 0) return `overview · ${l.clusters}`;
+  if (i === levels.length - 2) return `paper's · ${l.clusters}`;
+  return `${l.clusters}`;
+}
+
+/// The view (in nodes) that shows region `label` of `level` with a margin of one node,
+/// square-ish and inside the grid: {x0, y0, w, h}.
+export function regionView(m, level, label) {
+  const { nx, ny } = m.grid;
+  const s = level.stats[label];
+  let w = s.x1 - s.x0 + 3;
+  let h = s.y1 - s.y0 + 3;
+  const side = Math.min(Math.max(w, h, 4), Math.max(nx, ny));
+  w = Math.min(nx, Math.max(w, Math.ceil(side * 0.75)));
+  h = Math.min(ny, Math.max(h, Math.ceil(side * 0.75)));
+  const cx = (s.x0 + s.x1 + 1) / 2;
+  const cy = (s.y0 + s.y1 + 1) / 2;
+  const x0 = Math.max(0, Math.min(nx - w, Math.round(cx - w / 2)));
+  const y0 = Math.max(0, Math.min(ny - h, Math.round(cy - h / 2)));
+  return { x0, y0, w, h };
+}
+
+/// Whether node `node` lies in `view`.
+export function inView(m, view, node) {
+  const x = node % m.grid.nx;
+  const y = Math.floor(node / m.grid.nx);
+  return x >= view.x0 && y >= view.y0 && x < view.x0 + view.w && y < view.y0 + view.h;
+}
+
+/// Up to `k` main postures of region `label` of level `li`: the icons of the paper's
+/// clusters inside it, the most frames first; for a region of one paper cluster (or the
+/// paper's level itself), its most visited nodes at least a few cells apart.
+export function mainPostures(m, levels, li, label, k = 8) {
+  const level = levels[li];
+  if (level.nodes) return [label];
+  const paper = levels[levels.length - 2];
+  const members = [];
+  level.labels.forEach((l, node) => { if (l === label) members.push(node); });
+  const children = [...new Set(members.map((n) => paper.labels[n]))];
+  if (children.length >= 2) {
+    return children
+      .sort((a, b) => paper.stats[b].frames - paper.stats[a].frames || a - b)
+      .slice(0, k)
+      .map((c) => paper.icons[c]);
+  }
+  const { nx } = m.grid;
+  const gap = Math.max(2, Math.round(Math.sqrt(members.length) / 3));
+  const byFrames = members.sort((a, b) => (m.frame_counts[b] || 0) - (m.frame_counts[a] || 0) || a - b);
+  const picked = [level.icons[label]];
+  for (const n of byFrames) {
+    if (picked.length >= k) break;
+    const far = picked.every((p) => Math.max(Math.abs((p % nx) - (n % nx)),
+      Math.abs(Math.floor(p / nx) - Math.floor(n / nx))) >= gap);
+    if (far) picked.push(n);
+  }
+  return picked;
+}

@@ -123,7 +123,7 @@ try {
   await page.click(`#levels .level[data-level="${last}"]`);
   await page.waitForSelector(`#map[data-level="${last}"]`);
   assert.deepEqual(await shownIcons(), [...levels[last].icons].sort((a, b) => a - b), "the paper's level shows the paper's icons");
-  await shot('03-paper-level.png');
+  await shot('02b-paper-level.png');
   if (expected.grid.nx * expected.grid.ny <= 900) {
     await page.click(`#levels .level[data-level="${levels.length}"]`);
     await page.waitForSelector(`#map[data-level="${levels.length}"]`);
@@ -154,7 +154,7 @@ try {
   }
   const zcell = Number(await page.getAttribute('#map', 'data-cell'));
   assert.ok(zcell > cell, `zoomed cells are larger (${zcell} px > ${cell} px)`);
-  await shot('04-zoomed.png');
+  await shot('02c-zoomed.png');
   // A key at any node of the zoomed view: the one at the view's top-left corner.
   const zbox = await page.locator('#map').boundingBox();
   await page.mouse.click(zbox.x + zcell * 0.5, zbox.y + zcell * 0.5);

@@ -133,7 +133,7 @@ class Cluster(_message.Message):
     def __init__(self, label: _Optional[int] = ..., icon_node: _Optional[int] = ..., nodes: _Optional[int] = ...) -> None: ...
 
 class MapReply(_message.Message):
-    __slots__ = ("generation", "grid", "labels", "borders", "clusters", "frame_counts", "quantization_error", "topographic_error", "samples", "neighbour_distance", "t_step")
+    __slots__ = ("generation", "grid", "labels", "borders", "clusters", "frame_counts", "quantization_error", "topographic_error", "samples", "neighbour_distance", "t_step", "levels")
     GENERATION_FIELD_NUMBER: _ClassVar[int]
     GRID_FIELD_NUMBER: _ClassVar[int]
     LABELS_FIELD_NUMBER: _ClassVar[int]
@@ -145,6 +145,7 @@ class MapReply(_message.Message):
     SAMPLES_FIELD_NUMBER: _ClassVar[int]
     NEIGHBOUR_DISTANCE_FIELD_NUMBER: _ClassVar[int]
     T_STEP_FIELD_NUMBER: _ClassVar[int]
+    LEVELS_FIELD_NUMBER: _ClassVar[int]
     generation: int
     grid: Grid
     labels: _containers.RepeatedScalarFieldContainer[int]
@@ -156,7 +157,8 @@ class MapReply(_message.Message):
     samples: int
     neighbour_distance: float
     t_step: float
-    def __init__(self, generation: _Optional[int] = ..., grid: _Optional[_Union[Grid, _Mapping]] = ..., labels: _Optional[_Iterable[int]] = ..., borders: _Optional[_Iterable[bool]] = ..., clusters: _Optional[_Iterable[_Union[Cluster, _Mapping]]] = ..., frame_counts: _Optional[_Iterable[int]] = ..., quantization_error: _Optional[float] = ..., topographic_error: _Optional[float] = ..., samples: _Optional[int] = ..., neighbour_distance: _Optional[float] = ..., t_step: _Optional[float] = ...) -> None: ...
+    levels: _containers.RepeatedCompositeFieldContainer[ClusterLevel]
+    def __init__(self, generation: _Optional[int] = ..., grid: _Optional[_Union[Grid, _Mapping]] = ..., labels: _Optional[_Iterable[int]] = ..., borders: _Optional[_Iterable[bool]] = ..., clusters: _Optional[_Iterable[_Union[Cluster, _Mapping]]] = ..., frame_counts: _Optional[_Iterable[int]] = ..., quantization_error: _Optional[float] = ..., topographic_error: _Optional[float] = ..., samples: _Optional[int] = ..., neighbour_distance: _Optional[float] = ..., t_step: _Optional[float] = ..., levels: _Optional[_Iterable[_Union[ClusterLevel, _Mapping]]] = ...) -> None: ...
 
 class RenderIconRequest(_message.Message):
     __slots__ = ("generation", "node", "view", "size")
@@ -171,12 +173,14 @@ class RenderIconRequest(_message.Message):
     def __init__(self, generation: _Optional[int] = ..., node: _Optional[int] = ..., view: _Optional[_Union[View, str]] = ..., size: _Optional[int] = ...) -> None: ...
 
 class RenderMapRequest(_message.Message):
-    __slots__ = ("generation", "cell")
+    __slots__ = ("generation", "cell", "level")
     GENERATION_FIELD_NUMBER: _ClassVar[int]
     CELL_FIELD_NUMBER: _ClassVar[int]
+    LEVEL_FIELD_NUMBER: _ClassVar[int]
     generation: int
     cell: int
-    def __init__(self, generation: _Optional[int] = ..., cell: _Optional[int] = ...) -> None: ...
+    level: int
+    def __init__(self, generation: _Optional[int] = ..., cell: _Optional[int] = ..., level: _Optional[int] = ...) -> None: ...
 
 class RenderTrajectoryRequest(_message.Message):
     __slots__ = ("generation", "file", "subdivision", "cell")
@@ -405,3 +409,13 @@ class Progress(_message.Message):
     done: int
     total: int
     def __init__(self, stage: _Optional[str] = ..., done: _Optional[int] = ..., total: _Optional[int] = ...) -> None: ...
+
+class ClusterLevel(_message.Message):
+    __slots__ = ("clusters", "labels", "icons")
+    CLUSTERS_FIELD_NUMBER: _ClassVar[int]
+    LABELS_FIELD_NUMBER: _ClassVar[int]
+    ICONS_FIELD_NUMBER: _ClassVar[int]
+    clusters: int
+    labels: _containers.RepeatedScalarFieldContainer[int]
+    icons: _containers.RepeatedScalarFieldContainer[int]
+    def __init__(self, clusters: _Optional[int] = ..., labels: _Optional[_Iterable[int]] = ..., icons: _Optional[_Iterable[int]] = ...) -> None: ...

@@ -311,14 +311,24 @@ fn not_modified(headers: &HeaderMap, etag: &Option<String>) -> Option<Response> 
     })
 }
 
-/// `walk_12-80.bvh` for frames 12..=80 of `dir/walk.bvh`: the take's name, ASCII-safe.
+/// `walk_12-80.bvh` for frames 12..=80 of `dir/walk.bvh`: the take's name, ASCII-safe
+/// (`a_Take_2_12-80.bvh` for the stack `Take 2` of `dir/a.fbx`).
 pub fn export_filename(file: &str, start: u32, end: u32) -> String {
+    let (file, stack) = motionmap_engine::take::split_key(file);
     let base = file.rsplit(['/', '\\']).next().unwrap_or(file);
     let stem = match base.len().checked_sub(4) {
-        Some(cut) if base.is_char_boundary(cut) && base[cut..].eq_ignore_ascii_case(".bvh") => {
+        Some(cut)
+            if base.is_char_boundary(cut)
+                && (base[cut..].eq_ignore_ascii_case(".bvh")
+                    || base[cut..].eq_ignore_ascii_case(".fbx")) =>
+        {
             &base[..cut]
         }
         _ => base,
+    };
+    let stem = match stack {
+        Some(s) => format!("{stem}_{s}"),
+        None => stem.to_string(),
     };
     let safe: String = stem
         .chars()
@@ -545,6 +555,11 @@ mod tests {
         assert_eq!(export_filename("a/b/\"x\".bvh", 1, 2), "_x__1-2.bvh");
         assert_eq!(export_filename("ü.bvh", 1, 2), "segment_1-2.bvh");
         assert_eq!(export_filename("noext", 3, 4), "noext_3-4.bvh");
+        assert_eq!(export_filename("x/a.FBX", 3, 4), "a_3-4.bvh");
+        assert_eq!(
+            export_filename("x/a.fbx#Armature|walk/1", 3, 4),
+            "a_Armature_walk_1_3-4.bvh"
+        );
     }
 
     #[test]

@@ -124,14 +124,16 @@ const STUCK: Duration = Duration::from_secs(4);
 struct Retries(BTreeMap<String, (Duration, Instant)>);
 
 impl Retries {
-    /// Schedules a retry for every unsettled take (the delay doubling from `settle` up to
+    /// Schedules a retry for every unsettled take file (the delay doubling from `settle` up to
     /// `max`) and forgets the others.
     fn note(&mut self, results: &[(String, Outcome)], settle: Duration, max: Duration) {
         let now = Instant::now();
-        for (rel, o) in results {
+        for (key, o) in results {
+            // Retries are per file; an FBX file's takes report under their keys.
+            let rel = motionmap_engine::take::file_of(key);
             if *o == Outcome::Unsettled {
                 let delay = self.0.get(rel).map_or(settle, |r| (r.0 * 2).min(max));
-                self.0.insert(rel.clone(), (delay, now + delay));
+                self.0.insert(rel.to_string(), (delay, now + delay));
             } else {
                 self.0.remove(rel);
             }

@@ -13,11 +13,14 @@
 pub mod bmu;
 pub mod bvh;
 pub mod cluster;
+#[cfg(feature = "fbx")]
+pub mod fbx;
 pub mod index;
 pub mod map;
 pub mod pose;
 pub mod render;
 pub mod samples;
 pub mod som;
+pub mod take;
 #[cfg(any(test, feature = "synth"))]
 pub mod synth;

@@ -4,7 +4,7 @@
 
 use super::Archive;
 use crate::store::{FileRecord, FileState};
-use motionmap_engine::{bvh, pose};
+use motionmap_engine::{pose, take};
 use std::path::{Component, Path};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
@@ -27,15 +27,20 @@ pub fn still_being_written(look: &Look, mtime_ns: i64, now: SystemTime) -> bool 
     match look {
         Look::Unsettled => true,
         Look::Read(Prepared {
-            parsed: Some(Err(_)),
+            parsed: Some(takes),
             ..
-        }) => recent(),
+        }) if takes.iter().any(|(_, t)| t.is_err()) => recent(),
         _ => false,
     }
 }
 
-/// A parsed take: (frames, frame time, posture vectors), or the error naming the file.
-pub type Parsed = std::result::Result<(usize, f32, Vec<f32>), String>;
+/// One take of a file: (frames, frame time, posture vectors), or the error naming it.
+pub type TakeResult = std::result::Result<(usize, f32, Vec<f32>), String>;
+
+/// A parsed file: each of its takes by key (the file's path, or `PATH#STACK` for the stacks
+/// of an FBX file with several); a file that cannot be parsed at all is one failed take at
+/// its own path.
+pub type Parsed = Vec<(String, TakeResult)>;
 
 /// A take read and hashed, and parsed unless its content is the indexed one.
 #[derive(Debug)]
@@ -89,21 +94,20 @@ pub fn same_stat(abs: &Path, size: u64, mtime: i64) -> bool {
     std::fs::metadata(abs).is_ok_and(|m| (m.len(), mtime_ns(&m)) == (size, mtime))
 }
 
-/// Parses a take and computes its posture vectors.
+/// Parses a take file and computes the posture vectors of each of its takes.
 pub fn parse_take(rel: &str, bytes: &[u8]) -> Parsed {
-    bvh::parse(bytes)
-        .map_err(|e| e.in_file(rel).to_string())
-        .and_then(|m| {
-            pose::posture_vectors(&m)
-                .map(|v| (m.frames, m.frame_time, v))
-                .map_err(|e| format!("{rel}: {e}"))
-        })
-}
-
-/// Whether `name` has a take's extension.
-pub fn is_take_name(name: &Path) -> bool {
-    name.extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("bvh"))
+    match take::parse(rel, bytes) {
+        Err(e) => vec![(rel.to_string(), Err(e.to_string()))],
+        Ok(takes) => takes
+            .into_iter()
+            .map(|(key, m)| {
+                let vectors = pose::posture_vectors(&m)
+                    .map(|v| (m.frames, m.frame_time, v))
+                    .map_err(|e| format!("{key}: {e}"));
+                (key, vectors)
+            })
+            .collect(),
+    }
 }
 
 /// A record's size and state say its content is indexed (or failed for good).
@@ -119,9 +123,6 @@ impl Archive {
             return None;
         }
         let rel = abs.strip_prefix(&self.root).ok()?;
-        if !is_take_name(rel) {
-            return None;
-        }
         let parts: Option<Vec<&str>> = rel
             .components()
             .map(|c| match c {
@@ -129,7 +130,7 @@ impl Archive {
                 _ => None,
             })
             .collect();
-        Some(parts?.join("/"))
+        Some(parts?.join("/")).filter(|rel| take::is_take_path(rel))
     }
 
     /// Every take under the root (symlinks are not followed), in path order.
@@ -170,7 +171,8 @@ impl Archive {
             Err(_) => return Look::Gone,
         };
         let (size, mtime) = (meta.len(), mtime_ns(&meta));
-        let known = self.serving().files.get(rel).cloned();
+        // The takes of one file share its size, mtime and hash: any of them tells.
+        let known = self.serving().records_of(rel).into_iter().next();
         if known
             .as_ref()
             .is_some_and(|k| settled_record(k, size) && k.mtime_ns == mtime)
@@ -218,13 +220,13 @@ mod tests {
             (now.duration_since(UNIX_EPOCH).unwrap().as_secs_f64() - secs_ago) as i64
                 * 1_000_000_000
         };
-        let broken = read(Some(Err("bad".into())));
+        let broken = read(Some(vec![("a".into(), Err("bad".into()))]));
         assert!(still_being_written(&broken, ns(1.0), now));
         assert!(!still_being_written(&broken, ns(3.0), now));
         // An mtime far in the future does not keep a broken take pending.
         assert!(!still_being_written(&broken, ns(-3600.0), now));
         assert!(still_being_written(&Look::Unsettled, ns(3600.0), now));
-        let good = read(Some(Ok((1, 0.1, vec![0.0; pose::DIM]))));
+        let good = read(Some(vec![("a".into(), Ok((1, 0.1, vec![0.0; pose::DIM])))]));
         assert!(!still_being_written(&good, ns(0.0), now));
         assert!(!still_being_written(&read(None), ns(0.0), now));
         assert!(!still_being_written(&Look::Gone, ns(0.0), now));

@@ -23,7 +23,7 @@ use crate::store::{FileRecord, FileState, GenerationRecord, Store};
 use motionmap_engine::index::{self, Index};
 use motionmap_engine::samples::{SampleSet, Source};
 use motionmap_engine::som::{self, Trainer};
-use motionmap_engine::{bvh, pose};
+use motionmap_engine::{pose, take};
 use state::Writer;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -371,7 +371,8 @@ impl Archive {
         })
     }
 
-    /// A segment of a take as a standalone BVH.
+    /// A segment of a take as a standalone BVH (an FBX take's written from its skeleton, at
+    /// its rate).
     pub fn export(&self, export: &Export) -> Result<Vec<u8>> {
         let Export { file, start, end } = export;
         let record = self.serving().file(file)?.clone();
@@ -387,14 +388,14 @@ impl Archive {
                 record.frames.saturating_sub(1)
             )));
         }
-        let abs = self.root.join(file);
+        let abs = self.root.join(take::file_of(file));
         let bytes = std::fs::read(&abs)
             .map_err(|e| Error::Unavailable(format!("{}: {e}", abs.display())))?;
         if content_hash(&bytes) != record.hash {
             return Err(Error::Changed(file.clone()));
         }
-        bvh::cut(&bytes, *start as usize, *end as usize)
-            .map_err(|e| Error::Unavailable(e.in_file(file.as_str()).to_string()))
+        take::cut(file, &bytes, *start as usize, *end as usize)
+            .map_err(|e| Error::Unavailable(e.to_string()))
     }
 
     /// The stored posture vectors of a take.
@@ -445,7 +446,7 @@ mod tests {
         let Look::Read(prepared) = archive.look("a.bvh") else {
             panic!("a new take is read")
         };
-        assert!(matches!(prepared.parsed, Some(Ok((40, _, _)))));
+        assert!(matches!(&prepared.parsed.as_deref(), Some([(_, Ok((40, _, _)))])));
         // Rewritten (other length, later mtime) after the preparation.
         std::fs::write(&path, take_text(70)).unwrap();
         let f = std::fs::File::options().write(true).open(&path).unwrap();

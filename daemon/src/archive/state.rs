@@ -8,6 +8,7 @@ use motionmap_engine::bmu::BmuSearcher;
 use motionmap_engine::index::Index;
 use motionmap_engine::map::Map;
 use motionmap_engine::samples::SampleSet;
+use motionmap_engine::take;
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::sync::Arc;
 
@@ -121,6 +122,26 @@ impl Serving {
             why: f.error.clone().unwrap_or_else(|| "pending".into()),
         })?;
         Ok((g, nodes))
+    }
+
+    /// The records of every take of the file `file` (its own path, or `file#STACK`), in key
+    /// order.
+    pub fn records_of(&self, file: &str) -> Vec<FileRecord> {
+        let mut out: Vec<FileRecord> = self.files.get(file).into_iter().cloned().collect();
+        let prefix = format!("{file}#");
+        out.extend(
+            self.files
+                .range(prefix.clone()..)
+                .take_while(|(k, _)| k.starts_with(&prefix))
+                .filter(|(k, _)| take::file_of(k) == file)
+                .map(|(_, r)| r.clone()),
+        );
+        out
+    }
+
+    /// Whether the store knows any take of the file `file`.
+    pub fn has_file(&self, file: &str) -> bool {
+        !self.records_of(file).is_empty()
     }
 
     /// Puts a take's record in place (new, changed or renamed).

@@ -10,6 +10,7 @@ use crate::error::{Error, Result};
 use crate::store::{Change, FileRecord, FileState, IndexedTake};
 use motionmap_engine::pose;
 use motionmap_engine::samples::Source;
+use motionmap_engine::take;
 use rayon::prelude::*;
 use std::time::SystemTime;
 
@@ -28,12 +29,13 @@ struct NewContent {
 /// What recording a take adds: its new samples and its nodes on the current map.
 type Derived = (Vec<(Source, Vec<f32>)>, Option<Vec<u32>>);
 
-/// What looking at one take decided.
+/// What looking at one take file decided.
 enum Decision {
     /// Nothing to record, or already recorded (a removal, a refreshed mtime).
     Done(Outcome),
-    /// New content to record with the rest of the batch.
-    Record(NewContent),
+    /// New content to record with the rest of the batch: the file's takes, and the takes it
+    /// no longer has (stacks gone, or a file that failed and now parses).
+    Record(Vec<NewContent>, Vec<FileRecord>),
 }
 
 impl Archive {
@@ -41,19 +43,25 @@ impl Archive {
     /// the store knows goes through [`Archive::sync`].
     pub fn reconcile(&self) -> Result<Vec<(String, Outcome)>> {
         let mut all = self.walk();
-        all.extend(self.serving().files.keys().cloned());
+        all.extend(
+            self.serving()
+                .files
+                .keys()
+                .map(|k| take::file_of(k).to_string()),
+        );
         all.sort();
         all.dedup();
         self.sync(&all)
     }
 
-    /// Looks at the given takes (relative paths): new and changed ones are indexed, vanished
-    /// ones removed — or renamed, when a new path holds a vanished take's exact content.
+    /// Looks at the given take files (relative paths): new and changed ones are indexed,
+    /// vanished ones removed — or renamed, when a new path holds a vanished file's exact
+    /// content (a file of one take; the takes of a file with several are removed and added).
     pub fn sync(&self, rels: &[String]) -> Result<Vec<(String, Outcome)>> {
         let (mut vanished, present): (Vec<String>, Vec<String>) = rels
             .iter()
             .cloned()
-            .partition(|r| !self.root.join(r).exists() && self.serving().files.contains_key(r));
+            .partition(|r| !self.root.join(r).exists() && self.serving().has_file(r));
         let mut out = Vec::with_capacity(rels.len());
         // Reading, hashing, parsing and the posture vectors of the next batch run on the
         // other threads while this one commits (a commit mostly waits for the disk).
@@ -83,7 +91,7 @@ impl Archive {
                 for rel in chunk {
                     let look = ahead.next();
                     if !vanished.is_empty()
-                        && !self.serving().files.contains_key(rel)
+                        && !self.serving().has_file(rel)
                         && let Some(old) = self.try_rename(rel, &vanished)?
                     {
                         vanished.retain(|v| v != &old);
@@ -168,32 +176,38 @@ impl Archive {
     fn index_batch(&self, takes: Vec<(&str, Option<Look>)>) -> Result<Vec<(String, Outcome)>> {
         let mut out = Vec::with_capacity(takes.len());
         let mut contents = Vec::new();
+        let mut stale = Vec::new();
         for (rel, ahead) in takes {
             match self.decide(rel, ahead)? {
                 Decision::Done(o) => out.push((rel.to_string(), o)),
-                Decision::Record(c) => {
-                    let outcome = match &c.record.error {
-                        Some(e) => Outcome::Failed(e.clone()),
-                        None => Outcome::Indexed,
-                    };
-                    out.push((rel.to_string(), outcome));
-                    contents.push(c);
+                Decision::Record(takes, gone) => {
+                    for c in takes {
+                        let outcome = match &c.record.error {
+                            Some(e) => Outcome::Failed(e.clone()),
+                            None => Outcome::Indexed,
+                        };
+                        out.push((c.record.path.clone(), outcome));
+                        contents.push(c);
+                    }
+                    out.extend(gone.iter().map(|r| (r.path.clone(), Outcome::Removed)));
+                    stale.extend(gone);
                 }
             }
         }
-        self.record(contents)?;
+        self.record(contents, stale)?;
         let mut s = self.serving_mut();
-        for (rel, o) in &out {
+        for (key, o) in &out {
+            let file = take::file_of(key);
             if *o != Outcome::Unsettled {
-                s.pending.remove(rel);
-            } else if !s.files.contains_key(rel) {
-                s.pending.insert(rel.clone());
+                s.pending.remove(file);
+            } else if !s.has_file(file) {
+                s.pending.insert(file.to_string());
             }
         }
         Ok(out)
     }
 
-    /// What one take is now: nothing to do, removed, touched, or new content to record.
+    /// What one take file is now: nothing to do, removed, touched, or new content to record.
     fn decide(&self, rel: &str, ahead: Option<Look>) -> Result<Decision> {
         // Only a read take is worth keeping from ahead, and only while the file has the size
         // and mtime it was read with; anything else is looked at again (a stat).
@@ -203,7 +217,7 @@ impl Archive {
             }
             _ => self.look(rel),
         };
-        let known = self.serving().files.get(rel).cloned();
+        let known = self.serving().records_of(rel);
         let mtime = match &look {
             Look::Read(p) => p.mtime,
             _ => 0,
@@ -213,7 +227,7 @@ impl Archive {
         }
         let prepared = match look {
             Look::Ignored => return Ok(Decision::Done(Outcome::Ignored)),
-            Look::Gone if known.is_some() => {
+            Look::Gone if !known.is_empty() => {
                 self.remove_path(rel)?;
                 return Ok(Decision::Done(Outcome::Removed));
             }
@@ -222,12 +236,15 @@ impl Archive {
             Look::Unsettled => return Ok(Decision::Done(Outcome::Unsettled)),
             Look::Read(p) => p,
         };
-        if let Some(k) = &known
-            && k.hash == prepared.hash
-            && k.size == prepared.size
-            && k.state != FileState::Pending
+        if !known.is_empty()
+            && known.iter().all(|k| {
+                k.hash == prepared.hash && k.size == prepared.size && k.state != FileState::Pending
+            })
         {
-            return Ok(Decision::Done(self.refresh_mtime(k, prepared.mtime)?));
+            for k in &known {
+                self.refresh_mtime(k, prepared.mtime)?;
+            }
+            return Ok(Decision::Done(Outcome::Unchanged));
         }
         let Prepared {
             size,
@@ -240,34 +257,45 @@ impl Archive {
             // moved another take's here): look again.
             return self.decide(rel, None);
         };
-        let mut record = FileRecord {
-            id: 0,
-            path: rel.to_string(),
-            size,
-            mtime_ns: mtime,
-            hash,
-            state: FileState::Failed,
-            frames: 0,
-            frame_time: 0.0,
-            error: None,
-        };
-        let vectors = match parsed {
-            Err(error) => {
-                record.error = Some(error);
-                None
-            }
-            Ok((frames, frame_time, vectors)) => {
-                record.state = FileState::Indexed;
-                record.frames = frames as u32;
-                record.frame_time = frame_time;
-                Some(vectors)
-            }
-        };
-        Ok(Decision::Record(NewContent {
-            record,
-            known,
-            vectors,
-        }))
+        let takes: Vec<NewContent> = parsed
+            .into_iter()
+            .map(|(key, result)| {
+                let mut record = FileRecord {
+                    id: 0,
+                    path: key,
+                    size,
+                    mtime_ns: mtime,
+                    hash,
+                    state: FileState::Failed,
+                    frames: 0,
+                    frame_time: 0.0,
+                    error: None,
+                };
+                let vectors = match result {
+                    Err(error) => {
+                        record.error = Some(error);
+                        None
+                    }
+                    Ok((frames, frame_time, vectors)) => {
+                        record.state = FileState::Indexed;
+                        record.frames = frames as u32;
+                        record.frame_time = frame_time;
+                        Some(vectors)
+                    }
+                };
+                let known = known.iter().find(|k| k.path == record.path).cloned();
+                NewContent {
+                    record,
+                    known,
+                    vectors,
+                }
+            })
+            .collect();
+        let gone = known
+            .into_iter()
+            .filter(|k| takes.iter().all(|t| t.record.path != k.path))
+            .collect();
+        Ok(Decision::Record(takes, gone))
     }
 
     /// A take touched but not changed: only its mtime is refreshed.
@@ -282,11 +310,12 @@ impl Archive {
         Ok(Outcome::Unchanged)
     }
 
-    /// Records new contents (indexed or failed takes) in one store transaction, then in
-    /// memory: the one path every take's content goes through. The sample set is changed on
-    /// a copy that replaces it only once the transaction committed.
-    fn record(&self, mut contents: Vec<NewContent>) -> Result<()> {
-        if contents.is_empty() {
+    /// Records new contents (indexed or failed takes) and drops the `stale` takes in one
+    /// store transaction, then in memory: the one path every take's content goes through.
+    /// The sample set is changed on a copy that replaces it only once the transaction
+    /// committed.
+    fn record(&self, mut contents: Vec<NewContent>, stale: Vec<FileRecord>) -> Result<()> {
+        if contents.is_empty() && stale.is_empty() {
             return Ok(());
         }
         let mut w = self.writer();
@@ -326,7 +355,12 @@ impl Archive {
             .iter()
             .map(|(added, _)| added.iter().map(|(s, v)| (*s, v.as_slice())).collect())
             .collect();
-        let changes: Vec<Change> = contents
+        if let Some(set) = samples.as_mut() {
+            for k in &stale {
+                set.remove_file(k.id);
+            }
+        }
+        let mut changes: Vec<Change> = contents
             .iter()
             .zip(&derived)
             .zip(&refs)
@@ -343,11 +377,19 @@ impl Archive {
                 }),
             })
             .collect();
+        changes.extend(stale.iter().map(|k| Change::Removed(k.id)));
         self.store.apply(&changes)?;
         drop(changes);
         w.samples = samples;
-        let mut events = Vec::with_capacity(contents.len());
+        let mut events = Vec::with_capacity(contents.len() + stale.len());
         let mut s = self.serving_mut();
+        for k in stale {
+            if let Some(t) = w.during_training.as_mut() {
+                t.push((k.id, false));
+            }
+            s.remove_file(&k);
+            events.push(Event::FileRemoved { path: k.path });
+        }
         for (c, (added, nodes)) in contents.into_iter().zip(derived) {
             let id = c.record.id;
             w.staleness += added.len() as u64;
@@ -379,19 +421,25 @@ impl Archive {
         Ok(())
     }
 
-    /// Removes a take and everything derived from it.
+    /// Removes every take of a file and everything derived from them, in one transaction.
     pub fn remove_path(&self, rel: &str) -> Result<()> {
         let mut w = self.writer();
-        let Some(record) = self.serving().files.get(rel).cloned() else {
+        let records = self.serving().records_of(rel);
+        if records.is_empty() {
             return Ok(());
-        };
-        self.store.remove_file(record.id)?;
-        w.drop_take(record.id);
-        self.serving_mut().remove_file(&record);
+        }
+        let changes: Vec<Change> = records.iter().map(|r| Change::Removed(r.id)).collect();
+        self.store.apply(&changes)?;
+        let mut s = self.serving_mut();
+        for r in &records {
+            w.drop_take(r.id);
+            s.remove_file(r);
+        }
+        drop(s);
         drop(w);
-        self.emit(Event::FileRemoved {
-            path: rel.to_string(),
-        });
+        for r in records {
+            self.emit(Event::FileRemoved { path: r.path });
+        }
         Ok(())
     }
 }

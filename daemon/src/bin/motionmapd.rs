@@ -33,7 +33,7 @@ fn has_takes(dir: &Path) -> bool {
             let p = e.path();
             if p.is_dir() {
                 stack.push(p);
-            } else if p.extension().is_some_and(|x| x.eq_ignore_ascii_case("bvh")) {
+            } else if motionmap_engine::take::format_of(&p.to_string_lossy()).is_some() {
                 return true;
             }
         }

@@ -71,6 +71,7 @@ async fn fbx_twins_land_on_the_nodes_of_their_originals() {
         &[(Action::Sit, 90), (Action::Reach, 60)],
         &[(Action::Lie, 70), (Action::Kick, 80)],
     ];
+    std::fs::create_dir_all(archive.join("other")).unwrap();
     for (i, c) in clips.iter().enumerate() {
         write_take(
             &archive.join(format!("other/take_{i}.bvh")),

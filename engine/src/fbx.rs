@@ -280,7 +280,8 @@ fn find_skeleton(scene: &ufbx::Scene) -> Result<Rig, FbxError> {
         let me = rig.nodes.len();
         rig.nodes.push(n);
         rig.parents.push(parent);
-        rig.names.push(joint_name(&nodes[n].element.name, me, &rig.names));
+        rig.names
+            .push(joint_name(&nodes[n].element.name, me, &rig.names));
         for c in children(nodes[n]).into_iter().rev() {
             stack.push((c, Some(me), depth + 1));
         }

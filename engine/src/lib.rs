@@ -21,6 +21,6 @@ pub mod pose;
 pub mod render;
 pub mod samples;
 pub mod som;
-pub mod take;
 #[cfg(any(test, feature = "synth"))]
 pub mod synth;
+pub mod take;

@@ -153,7 +153,10 @@ pub fn cut(key: &str, bytes: &[u8], start: usize, end: usize) -> Result<Vec<u8>,
 /// # Panics
 /// If `start > end` or `end >= motion.frames`.
 pub fn write_bvh(motion: &Motion, start: usize, end: usize) -> Vec<u8> {
-    assert!(start <= end && end < motion.frames, "frames {start}..={end}");
+    assert!(
+        start <= end && end < motion.frames,
+        "frames {start}..={end}"
+    );
     let skel = &motion.skeleton;
     let mut children: Vec<Vec<usize>> = vec![Vec::new(); skel.joints.len()];
     for (i, j) in skel.joints.iter().enumerate() {
@@ -193,17 +196,8 @@ pub fn write_bvh(motion: &Motion, start: usize, end: usize) -> Vec<u8> {
             joint.name, o.x, o.y, o.z
         );
         if !joint.channels.is_empty() {
-            let names: Vec<String> = joint
-                .channels
-                .iter()
-                .map(|c| format!("{c:?}"))
-                .collect();
-            let _ = writeln!(
-                out,
-                "{pad}\tCHANNELS {} {}",
-                names.len(),
-                names.join(" ")
-            );
+            let names: Vec<String> = joint.channels.iter().map(|c| format!("{c:?}")).collect();
+            let _ = writeln!(out, "{pad}\tCHANNELS {} {}", names.len(), names.join(" "));
         }
         stack.push((j, depth, false));
         for &c in children[j].iter().rev() {
@@ -237,7 +231,10 @@ mod tests {
     #[test]
     fn keys_name_their_file_and_stack() {
         assert_eq!(split_key("a/b.fbx#Take 2"), ("a/b.fbx", Some("Take 2")));
-        assert_eq!(split_key("a/b.FBX#x#y.fbx#z"), ("a/b.FBX", Some("x#y.fbx#z")));
+        assert_eq!(
+            split_key("a/b.FBX#x#y.fbx#z"),
+            ("a/b.FBX", Some("x#y.fbx#z"))
+        );
         assert_eq!(split_key("a/b.fbx"), ("a/b.fbx", None));
         assert_eq!(split_key("a#1/b.bvh"), ("a#1/b.bvh", None));
         assert_eq!(key("a.fbx", Some("S")), "a.fbx#S");
@@ -268,6 +265,9 @@ mod tests {
         assert!(cut("a.bvh", SMALL.as_bytes(), 1, 3).is_err());
         let e = cut("a.txt", b"x", 0, 0).unwrap_err();
         assert!(e.to_string().contains("a.txt"), "{e}");
-        assert!(matches!(parse("a.obj", b""), Err(TakeError::Unsupported(_))));
+        assert!(matches!(
+            parse("a.obj", b""),
+            Err(TakeError::Unsupported(_))
+        ));
     }
 }

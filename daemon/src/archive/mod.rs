@@ -446,7 +446,10 @@ mod tests {
         let Look::Read(prepared) = archive.look("a.bvh") else {
             panic!("a new take is read")
         };
-        assert!(matches!(&prepared.parsed.as_deref(), Some([(_, Ok((40, _, _)))])));
+        assert!(matches!(
+            &prepared.parsed.as_deref(),
+            Some([(_, Ok((40, _, _)))])
+        ));
         // Rewritten (other length, later mtime) after the preparation.
         std::fs::write(&path, take_text(70)).unwrap();
         let f = std::fs::File::options().write(true).open(&path).unwrap();

@@ -100,10 +100,23 @@ fn blender_twins_give_the_vectors_of_their_originals() {
         let names = |m: &bvh::Motion| -> Vec<String> {
             m.skeleton.joints.iter().map(|j| j.name.clone()).collect()
         };
-        assert_eq!(names(m), names(&original), "{stem}: the same joints, in order");
         assert_eq!(
-            m.skeleton.joints.iter().map(|j| j.parent).collect::<Vec<_>>(),
-            original.skeleton.joints.iter().map(|j| j.parent).collect::<Vec<_>>(),
+            names(m),
+            names(&original),
+            "{stem}: the same joints, in order"
+        );
+        assert_eq!(
+            m.skeleton
+                .joints
+                .iter()
+                .map(|j| j.parent)
+                .collect::<Vec<_>>(),
+            original
+                .skeleton
+                .joints
+                .iter()
+                .map(|j| j.parent)
+                .collect::<Vec<_>>(),
             "{stem}: the same hierarchy"
         );
         let v = pose::posture_vectors(m).unwrap();
@@ -135,7 +148,11 @@ fn bones_keep_their_lengths_in_centimetres() {
             }
             let want = o.offset.length();
             let got = j.offset.length();
-            assert!((got - want).abs() < 0.01 * want.max(1.0), "{fbx}: {} {got} vs {want}", j.name);
+            assert!(
+                (got - want).abs() < 0.01 * want.max(1.0),
+                "{fbx}: {} {got} vs {want}",
+                j.name
+            );
         }
     }
 }
@@ -215,7 +232,10 @@ fn bad_bytes_fail_with_a_clear_error() {
     let path = dir.join("broken.fbx");
     std::fs::write(&path, &good[..200]).unwrap();
     let e = parse_file(&path).unwrap_err();
-    assert!(e.to_string().starts_with(&format!("{}: ", path.display())), "{e}");
+    assert!(
+        e.to_string().starts_with(&format!("{}: ", path.display())),
+        "{e}"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
     let e = parse_file(std::path::Path::new("/nonexistent/x.fbx")).unwrap_err();
     assert!(e.to_string().starts_with("/nonexistent/x.fbx: "), "{e}");

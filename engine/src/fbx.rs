@@ -368,7 +368,12 @@ fn time_range(stack: &ufbx::AnimStack) -> (f64, f64) {
     for layer in stack.layers.iter() {
         for value in layer.anim_values.iter() {
             for curve in value.curves.iter().flatten() {
-                if curve.keyframes.is_empty() || !(curve.min_time <= curve.max_time) {
+                if curve.keyframes.is_empty()
+                    || curve
+                        .min_time
+                        .partial_cmp(&curve.max_time)
+                        .is_none_or(|o| o.is_gt())
+                {
                     continue;
                 }
                 let (a, b) = range.unwrap_or((curve.min_time, curve.max_time));
@@ -393,7 +398,7 @@ fn sample_stack(
     }
     let span = ((end - begin).max(0.0) * fps).round();
     let joints = rig.nodes.len();
-    if !(span < (limits.joint_frames / joints.max(1)) as f64) {
+    if span.is_nan() || span >= (limits.joint_frames / joints.max(1)) as f64 {
         return Err(FbxError::new(format!(
             "{:.0} frames of {joints} joints is more than the {} joint-frames a take may have",
             span + 1.0,
@@ -452,7 +457,10 @@ fn sample_stack(
                 x.to_degrees(),
                 y.to_degrees(),
             ];
-            if let Some(v) = values.iter().find(|v| !(v.abs() < f32::MAX as f64)) {
+            if let Some(v) = values
+                .iter()
+                .find(|v| v.is_nan() || v.abs() >= f32::MAX as f64)
+            {
                 return Err(FbxError::new(format!(
                     "frame {f}: joint {} has the value {v}, not a finite number",
                     rig.names[j]

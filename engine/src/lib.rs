@@ -16,6 +16,7 @@ pub mod cluster;
 #[cfg(feature = "fbx")]
 pub mod fbx;
 pub mod index;
+pub mod levels;
 pub mod map;
 pub mod pose;
 pub mod render;

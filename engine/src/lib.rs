@@ -13,6 +13,8 @@
 pub mod bmu;
 pub mod bvh;
 pub mod cluster;
+#[cfg(feature = "fbx")]
+pub mod fbx;
 pub mod index;
 pub mod levels;
 pub mod map;
@@ -22,3 +24,4 @@ pub mod samples;
 pub mod som;
 #[cfg(any(test, feature = "synth"))]
 pub mod synth;
+pub mod take;

@@ -54,6 +54,14 @@ pub struct Config {
     /// [default: 60].
     #[arg(long, env = "MOTIONMAP_EMPTY_GRACE_SECS")]
     pub empty_grace_secs: Option<f64>,
+    /// Seconds a web connection may idle, or take to send one request, before it is closed
+    /// [default: 30].
+    #[arg(long, env = "MOTIONMAP_HTTP_TIMEOUT_SECS")]
+    pub http_timeout_secs: Option<f64>,
+    /// Work one search may do, in index runs visited over all its widened keys; a search
+    /// over it is refused with RESOURCE_EXHAUSTED (HTTP 429) [default: 4000000].
+    #[arg(long, env = "MOTIONMAP_SEARCH_BUDGET")]
+    pub search_budget: Option<u64>,
     /// Do not train the first map automatically.
     #[arg(long, env = "MOTIONMAP_NO_AUTO_TRAIN")]
     #[serde(default)]
@@ -112,6 +120,8 @@ impl Config {
             seed: self.seed.or(file.seed),
             settle_ms: self.settle_ms.or(file.settle_ms),
             empty_grace_secs: self.empty_grace_secs.or(file.empty_grace_secs),
+            http_timeout_secs: self.http_timeout_secs.or(file.http_timeout_secs),
+            search_budget: self.search_budget.or(file.search_budget),
             no_auto_train: self.no_auto_train || file.no_auto_train,
             log: self.log.or(file.log),
             token_file: self.token_file.or(file.token_file),
@@ -157,6 +167,13 @@ impl Config {
                 "--empty-grace-secs {g}: expected a number of seconds ≥ 0"
             )));
         }
+        if let Some(t) = self.http_timeout_secs
+            && !(t.is_finite() && (0.1..=86400.0).contains(&t))
+        {
+            return Err(ConfigError::Invalid(format!(
+                "--http-timeout-secs {t}: expected 0.1 to 86400 seconds"
+            )));
+        }
         if self.token_file.is_none() && !self.insecure {
             let open = [
                 ("gRPC", "--listen", self.listen_addr()),
@@ -192,6 +209,14 @@ impl Config {
     pub fn empty_grace(&self) -> std::time::Duration {
         self.empty_grace_secs.map_or(
             crate::archive::DEFAULT_EMPTY_GRACE,
+            std::time::Duration::from_secs_f64,
+        )
+    }
+
+    /// The web connection timeout with its default.
+    pub fn http_timeout(&self) -> std::time::Duration {
+        self.http_timeout_secs.map_or(
+            crate::idle::DEFAULT_TIMEOUT,
             std::time::Duration::from_secs_f64,
         )
     }

@@ -33,6 +33,12 @@ pub enum Error {
     /// The operation cannot run now (e.g. a retrain is already running, nothing to train on).
     #[error("{0}")]
     Busy(String),
+    /// The caller's token may not do this (its role; the message names the token).
+    #[error("{0}")]
+    PermissionDenied(String),
+    /// The request would take more work than one request may (the message says how much).
+    #[error("{0}")]
+    TooMuchWork(String),
     /// The archive's files could not be read.
     #[error("{0}")]
     Unavailable(String),

@@ -33,6 +33,7 @@
 //! browser.
 
 use crate::archive::Archive;
+use crate::auth::Caller;
 use crate::error::{Error, off_thread};
 use crate::request::{self, Export, Icon, MapPicture, Page, Search, Trajectory};
 use crate::service::convert;
@@ -111,6 +112,8 @@ pub fn http_status(e: &Error) -> StatusCode {
         | Error::Changed(_)
         | Error::Busy(_) => StatusCode::CONFLICT,
         Error::Unavailable(_) => StatusCode::SERVICE_UNAVAILABLE,
+        Error::PermissionDenied(_) => StatusCode::FORBIDDEN,
+        Error::TooMuchWork(_) => StatusCode::TOO_MANY_REQUESTS,
         Error::Store(_) | Error::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
     }
 }
@@ -362,10 +365,25 @@ async fn run<T: Send + 'static>(
     Ok(off_thread(move || f(&a)).await?)
 }
 
-async fn status(State(a): State<Shared>, p: Params) -> ApiResult {
+/// `/api/status`, plus (issue 16) `token` and `role` of the caller (`null` on a server
+/// without tokens, where everyone may do everything): the page hides what the role may
+/// not do.
+async fn status(
+    State(a): State<Shared>,
+    caller: Option<axum::Extension<Caller>>,
+    p: Params,
+) -> ApiResult {
     p.only(&[])?;
     let reply = convert::status(&a.status(), a.root());
-    Ok(json_response(json::status_json(&reply)))
+    let mut v = json::status_json(&reply);
+    let c = caller.map(|c| c.0);
+    v["token"] = c
+        .as_ref()
+        .map_or(Value::Null, |c| Value::from(c.name.clone()));
+    v["role"] = c
+        .as_ref()
+        .map_or(Value::Null, |c| Value::from(c.role.name()));
+    Ok(json_response(v))
 }
 
 async fn map(State(a): State<Shared>, p: Params) -> ApiResult {
@@ -499,7 +517,8 @@ async fn search(State(a): State<Shared>, p: Params) -> ApiResult {
         // end, then skip to the page.
         (offset + limit).clamp(1, SEARCH_MAX),
     )?;
-    let mut reply = convert::found(a.search(&search)?);
+    let asked = search.clone();
+    let mut reply = convert::found(run(&a, move |a| a.search(&asked)).await?);
     reply.segments = reply
         .segments
         .into_iter()
@@ -513,13 +532,19 @@ async fn search(State(a): State<Shared>, p: Params) -> ApiResult {
     Ok(json_response(body))
 }
 
-async fn export(State(a): State<Shared>, p: Params) -> ApiResult {
+async fn export(
+    State(a): State<Shared>,
+    caller: Option<axum::Extension<Caller>>,
+    p: Params,
+) -> ApiResult {
     p.only(&["file", "start", "end"])?;
     let export = Export::new(
         p.required("file")?,
         p.required_u32("start")?,
         p.required_u32("end")?,
     )?;
+    let who = crate::auth::caller_name(caller.as_ref().map(|c| &c.0)).to_string();
+    tracing::info!(token = %who, file = %export.file, start = export.start, end = export.end, "export (web)");
     let disposition = format!(
         "attachment; filename=\"{}\"",
         export_filename(&export.file, export.start, export.end)

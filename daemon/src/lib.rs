@@ -9,6 +9,7 @@ pub mod auth;
 pub mod config;
 pub mod error;
 pub mod http;
+pub mod idle;
 pub mod request;
 pub mod service;
 pub mod store;

@@ -7,6 +7,7 @@
 //! apply; `writer` serialises changes (the sample set, file ids, the store's write side), so
 //! a retrain trains without blocking indexing and swaps its generation in atomically.
 
+mod budget;
 mod disk;
 mod pictures;
 mod retrain;
@@ -14,6 +15,7 @@ mod root;
 mod state;
 mod sync;
 
+pub use budget::{DEFAULT_SEARCH_BUDGET, HEAVY_AT_ONCE, HEAVY_WORK};
 pub use disk::{WRITE_GRACE, content_hash};
 pub use retrain::Progress;
 pub use root::{DEFAULT_EMPTY_GRACE, ROOT_CHECK, RootCheck};
@@ -144,6 +146,8 @@ pub struct Archive {
     events: broadcast::Sender<Event>,
     stop: AtomicBool,
     root_state: Mutex<root::RootState>,
+    search_budget: std::sync::atomic::AtomicU64,
+    heavy: budget::Heavy,
 }
 
 impl Archive {
@@ -195,6 +199,8 @@ impl Archive {
             events,
             stop: AtomicBool::new(false),
             root_state: Mutex::new(root::RootState::default()),
+            search_budget: std::sync::atomic::AtomicU64::new(DEFAULT_SEARCH_BUDGET),
+            heavy: budget::Heavy::default(),
         }))
     }
 
@@ -337,8 +343,12 @@ impl Archive {
         })
     }
 
-    /// The paper's search, with file paths.
+    /// The paper's search, with file paths, within the work budget ([`budget`]).
     pub fn search(&self, search: &Search) -> Result<Found> {
+        self.within_budget(search, || self.search_now(search))
+    }
+
+    fn search_now(&self, search: &Search) -> Result<Found> {
         let s = self.serving();
         let g = s.generation_checked(search.generation)?;
         let r = index::search(&g.index, g.map(), &search.query)?;

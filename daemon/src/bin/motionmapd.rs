@@ -2,9 +2,10 @@
 //! serves gRPC (and the web UI) until SIGINT or SIGTERM.
 
 use anyhow::Context;
-use motionmap_daemon::archive::{Archive, TrainDefaults};
-use motionmap_daemon::auth::{self, GrpcAuth, Tls, Token};
+use motionmap_daemon::archive::{Archive, DEFAULT_SEARCH_BUDGET, TrainDefaults};
+use motionmap_daemon::auth::{self, Access, GrpcAuth, Peer, Tls};
 use motionmap_daemon::config::Config;
+use motionmap_daemon::idle::TimedListener;
 use motionmap_daemon::service::Service;
 use motionmap_daemon::store::Store;
 use motionmap_daemon::{http, watch};
@@ -57,6 +58,26 @@ fn shutdown_signal() -> anyhow::Result<impl std::future::Future<Output = ()>> {
     })
 }
 
+/// Re-reads the token file on SIGHUP and when it changes (looked at every 2 s); a file
+/// that no longer parses keeps the tokens read before.
+fn reload_tokens(access: Arc<Access>) -> anyhow::Result<()> {
+    use tokio::signal::unix::{SignalKind, signal};
+    let mut hup = signal(SignalKind::hangup()).context("installing the SIGHUP handler")?;
+    tokio::spawn(async move {
+        let mut tick = tokio::time::interval(Duration::from_secs(2));
+        loop {
+            tokio::select! {
+                _ = hup.recv() => {
+                    tracing::info!("SIGHUP: re-reading the token file");
+                    access.reload();
+                }
+                _ = tick.tick() => access.reload_if_changed(),
+            }
+        }
+    });
+    Ok(())
+}
+
 /// Writes the demo archive if asked, opens the db (rebuilding an old schema) and loads the
 /// archive's state from it.
 fn open_archive(cfg: &Config, db_path: &Path) -> anyhow::Result<Arc<Archive>> {
@@ -85,6 +106,7 @@ fn open_archive(cfg: &Config, db_path: &Path) -> anyhow::Result<Arc<Archive>> {
     let pid_file = motionmap_daemon::store::pid_file(db_path);
     let archive = Archive::open(&dir, store, vec![db_path.to_path_buf(), pid_file], defaults)?;
     archive.set_empty_grace(cfg.empty_grace());
+    archive.set_search_budget(cfg.search_budget.unwrap_or(DEFAULT_SEARCH_BUDGET));
     Ok(archive)
 }
 
@@ -101,7 +123,7 @@ async fn run() -> anyhow::Result<()> {
         .init();
     // Access first: a bad token or certificate stops the daemon before it touches the db.
     let token = match &cfg.token_file {
-        Some(path) => Some(Arc::new(Token::from_file(path)?)),
+        Some(path) => Some(Access::load(path)?),
         None => None,
     };
     let tls = match cfg.tls_files() {
@@ -157,9 +179,12 @@ async fn run() -> anyhow::Result<()> {
         GrpcAuth::new(token.clone()),
     ));
     let mut router = http::router(archive.clone());
-    if let Some(token) = &token {
-        router = auth::protect(router, token.clone(), tls.is_some());
+    if let Some(access) = &token {
+        router = auth::protect(router, access.clone(), tls.is_some());
+        reload_tokens(access.clone())?;
     }
+    let app = router.into_make_service_with_connect_info::<Peer>();
+    let http_timeout = cfg.http_timeout();
     let grpc_server = async {
         grpc_builder
             .add_service(service.clone().server())
@@ -174,12 +199,12 @@ async fn run() -> anyhow::Result<()> {
         match &tls {
             Some(tls) => {
                 let listener = tls.listener(http).context("the web UI's TLS listener")?;
-                axum::serve(listener, router)
+                axum::serve(TimedListener::new(listener, http_timeout), app)
                     .with_graceful_shutdown(stopped(stop_rx.clone()))
                     .await
             }
             None => {
-                axum::serve(http, router)
+                axum::serve(TimedListener::new(http, http_timeout), app)
                     .with_graceful_shutdown(stopped(stop_rx.clone()))
                     .await
             }

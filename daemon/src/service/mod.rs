@@ -6,6 +6,7 @@
 pub mod convert;
 
 use crate::archive::Archive;
+use crate::auth::{self, Caller};
 use crate::error::{Error, off_thread};
 use crate::request::{self, Export, Icon, MapPicture, Page, Retrain, Search, Trajectory};
 use motionmap_proto as pb;
@@ -32,6 +33,8 @@ impl From<Error> for Status {
             | Error::Changed(_)
             | Error::Busy(_) => Status::failed_precondition(message),
             Error::Unavailable(_) => Status::unavailable(message),
+            Error::PermissionDenied(_) => Status::permission_denied(message),
+            Error::TooMuchWork(_) => Status::resource_exhausted(message),
             Error::Store(_) | Error::Internal(_) => Status::internal(message),
         }
     }
@@ -195,7 +198,8 @@ impl pb::motion_map_server::MotionMap for Service {
         req: Request<pb::SearchRequest>,
     ) -> Result<Response<pb::SearchReply>, Status> {
         let search = Search::try_from(req.get_ref())?;
-        Ok(Response::new(convert::found(self.archive.search(&search)?)))
+        let found = self.run(move |a| a.search(&search)).await?;
+        Ok(Response::new(convert::found(found)))
     }
 
     type ExportSegmentStream = BoxStream<pb::Chunk>;
@@ -204,8 +208,10 @@ impl pb::motion_map_server::MotionMap for Service {
         &self,
         req: Request<pb::ExportRequest>,
     ) -> Result<Response<Self::ExportSegmentStream>, Status> {
+        let who = auth::caller_name(req.extensions().get::<Caller>()).to_string();
         let r = req.into_inner();
         let export = Export::new(&r.file, r.start, r.end)?;
+        tracing::info!(token = %who, file = %export.file, start = export.start, end = export.end, "export (gRPC)");
         let bytes = self.run(move |a| a.export(&export)).await?;
         let chunks: Vec<Result<pb::Chunk, Status>> = bytes
             .chunks(CHUNK)
@@ -220,7 +226,10 @@ impl pb::motion_map_server::MotionMap for Service {
         &self,
         req: Request<pb::RetrainRequest>,
     ) -> Result<Response<Self::RetrainStream>, Status> {
+        let caller = req.extensions().get::<Caller>().cloned();
+        auth::may_retrain(caller.as_ref())?;
         let opts = Retrain::try_from(req.get_ref())?;
+        tracing::info!(token = %auth::caller_name(caller.as_ref()), "retrain requested");
         if self.archive.status().training.is_some() {
             return Err(Error::Busy("a retrain is already running".into()).into());
         }

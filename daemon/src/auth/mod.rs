@@ -1,5 +1,10 @@
-//! Who may call a team server, and over what: the bearer token that gRPC and the web UI
-//! both check, and the TLS setup both servers share.
+//! Who may call a team server, and over what: the bearer tokens that gRPC and the web UI
+//! both check (with names and roles, [`tokens`]), and the TLS setup both servers share.
+//!
+//! Every authenticated request carries its [`Caller`] (token name and role) in its
+//! extensions; a read token may not retrain ([`may_retrain`]). Failed authentications are
+//! limited per client address ([`tokens::MAX_FAILURES`] a minute, then `RESOURCE_EXHAUSTED`
+//! on gRPC and 429 on the web).
 //!
 //! With `--token-file`, every gRPC call must carry `authorization: Bearer <token>`
 //! ([`GrpcAuth`], a tonic interceptor on the whole server) and so must every web request
@@ -27,12 +32,17 @@ use tokio_rustls::rustls;
 use tokio_rustls::rustls::pki_types::pem::PemObject;
 use tokio_rustls::rustls::pki_types::{CertificateDer, PrivateKeyDer};
 
+pub mod tokens;
+pub use tokens::{Access, Caller, Denied, Role, Tokens};
+
 /// The cookie the login form sets (its value is the token, hex-encoded).
 pub const COOKIE: &str = "motionmap_token";
 /// How long the login cookie lasts.
 const COOKIE_MAX_AGE: Duration = Duration::from_secs(30 * 24 * 3600);
 /// Largest login form body read.
 const LOGIN_BODY_MAX: usize = 4096;
+/// Time a client gets to send the login form's body.
+const LOGIN_BODY_TIMEOUT: Duration = Duration::from_secs(10);
 /// Time a client gets to finish the TLS handshake on the web port.
 const HANDSHAKE_TIMEOUT: Duration = Duration::from_secs(10);
 
@@ -54,9 +64,9 @@ pub enum AuthError {
 
 /// The shared secret callers must present.
 pub struct Token {
-    secret: Vec<u8>,
+    pub(crate) secret: Vec<u8>,
     /// `secret` hex-encoded: the login cookie's value.
-    cookie: Vec<u8>,
+    pub(crate) cookie: Vec<u8>,
 }
 
 impl std::fmt::Debug for Token {
@@ -101,7 +111,7 @@ impl Token {
         constant_time_eq(&self.secret, candidate)
     }
 
-    fn matches_cookie(&self, candidate: &[u8]) -> bool {
+    pub(crate) fn matches_cookie(&self, candidate: &[u8]) -> bool {
         constant_time_eq(&self.cookie, candidate)
     }
 }
@@ -147,48 +157,76 @@ impl Refusal {
     }
 }
 
-/// Checks an `authorization` header value (`Bearer <token>`, scheme in any case).
-fn check_bearer(token: &Token, value: &[u8]) -> Result<(), Refusal> {
+/// The caller whose token an `authorization` header value (`Bearer <token>`, scheme in any
+/// case) carries.
+fn check_bearer(tokens: &Tokens, value: &[u8]) -> Result<Caller, Refusal> {
     let text = std::str::from_utf8(value).map_err(|_| Refusal::Malformed)?;
     let (scheme, rest) = text.trim().split_once(' ').ok_or(Refusal::Malformed)?;
     if !scheme.eq_ignore_ascii_case("bearer") {
         return Err(Refusal::Malformed);
     }
-    if token.matches(rest.trim().as_bytes()) {
-        Ok(())
-    } else {
-        Err(Refusal::Wrong)
+    tokens
+        .find(rest.trim().as_bytes())
+        .cloned()
+        .ok_or(Refusal::Wrong)
+}
+
+/// Refuses a retrain to a caller whose role is `read` (no caller: a server without tokens).
+pub fn may_retrain(caller: Option<&Caller>) -> Result<(), crate::error::Error> {
+    match caller {
+        Some(c) if c.role != Role::Admin => Err(crate::error::Error::PermissionDenied(format!(
+            "token {} may not retrain (its role is {}; retraining needs admin)",
+            c.name,
+            c.role.name()
+        ))),
+        _ => Ok(()),
     }
+}
+
+/// The name logged for a caller (`-` on a server without tokens).
+pub fn caller_name(caller: Option<&Caller>) -> &str {
+    caller.map_or("-", |c| c.name.as_str())
 }
 
 // ---------------------------------------------------------------------------------------
 // gRPC.
 
-/// The tonic interceptor in front of every RPC: with a token, calls without the right
-/// `authorization: Bearer <token>` get `UNAUTHENTICATED`; without one, everything passes.
+/// The tonic interceptor in front of every RPC: with tokens, calls without a known
+/// `authorization: Bearer <token>` get `UNAUTHENTICATED` (and, after too many from one
+/// address, `RESOURCE_EXHAUSTED`); the caller goes into the request's extensions. Without
+/// tokens, everything passes.
 #[derive(Debug, Clone, Default)]
 pub struct GrpcAuth {
-    token: Option<Arc<Token>>,
+    access: Option<Arc<Access>>,
 }
 
 impl GrpcAuth {
-    pub fn new(token: Option<Arc<Token>>) -> GrpcAuth {
-        GrpcAuth { token }
+    pub fn new(access: Option<Arc<Access>>) -> GrpcAuth {
+        GrpcAuth { access }
     }
 }
 
 impl tonic::service::Interceptor for GrpcAuth {
-    fn call(&mut self, request: tonic::Request<()>) -> Result<tonic::Request<()>, tonic::Status> {
-        let Some(token) = &self.token else {
+    fn call(
+        &mut self,
+        mut request: tonic::Request<()>,
+    ) -> Result<tonic::Request<()>, tonic::Status> {
+        let Some(access) = &self.access else {
             return Ok(request);
         };
-        let result = match request.metadata().get("authorization") {
+        let peer = request.remote_addr().map(|a| a.ip());
+        let header = request.metadata().get("authorization").cloned();
+        let result = access.authenticate(peer, |tokens| match &header {
             None => Err(Refusal::Missing),
-            Some(value) => check_bearer(token, value.as_bytes()),
-        };
+            Some(value) => check_bearer(tokens, value.as_bytes()),
+        });
         match result {
-            Ok(()) => Ok(request),
-            Err(refusal) => Err(tonic::Status::unauthenticated(refusal.message())),
+            Ok(caller) => {
+                request.extensions_mut().insert(caller);
+                Ok(request)
+            }
+            Err(d @ Denied::Limited { .. }) => Err(tonic::Status::resource_exhausted(d.message())),
+            Err(d) => Err(tonic::Status::unauthenticated(d.message())),
         }
     }
 }
@@ -197,35 +235,72 @@ impl tonic::service::Interceptor for GrpcAuth {
 // HTTP.
 
 struct HttpAuth {
-    token: Arc<Token>,
+    access: Arc<Access>,
     /// Mark the cookie `Secure` (the web UI is served over TLS).
     secure: bool,
 }
 
+/// The client address of a web connection (axum's connect info, for the TLS listener too).
+#[derive(Debug, Clone, Copy)]
+pub struct Peer(pub SocketAddr);
+
+type Timed<L> = crate::idle::TimedListener<L>;
+
+impl axum::extract::connect_info::Connected<axum::serve::IncomingStream<'_, Timed<TcpListener>>>
+    for Peer
+{
+    fn connect_info(stream: axum::serve::IncomingStream<'_, Timed<TcpListener>>) -> Peer {
+        Peer(*stream.remote_addr())
+    }
+}
+
+impl axum::extract::connect_info::Connected<axum::serve::IncomingStream<'_, Timed<TlsListener>>>
+    for Peer
+{
+    fn connect_info(stream: axum::serve::IncomingStream<'_, Timed<TlsListener>>) -> Peer {
+        Peer(*stream.remote_addr())
+    }
+}
+
+fn peer_of(request: &Request) -> Option<std::net::IpAddr> {
+    request
+        .extensions()
+        .get::<axum::extract::ConnectInfo<Peer>>()
+        .map(|c| c.0.0.ip())
+}
+
 /// Puts the token check in front of every route of `router` (the page and its assets, the
 /// API and the fallback), and adds `/login` and `/logout`. `secure`: the page is served
-/// over https, so the cookie is marked `Secure`.
-pub fn protect(router: Router, token: Arc<Token>, secure: bool) -> Router {
-    let auth = Arc::new(HttpAuth { token, secure });
+/// over https, so the cookie is marked `Secure`. Served with
+/// `into_make_service_with_connect_info::<Peer>()`, failures are limited per address.
+pub fn protect(router: Router, access: Arc<Access>, secure: bool) -> Router {
+    let auth = Arc::new(HttpAuth { access, secure });
     router.layer(axum::middleware::from_fn_with_state(auth, guard))
 }
 
-async fn guard(State(auth): State<Arc<HttpAuth>>, request: Request, next: Next) -> Response {
+async fn guard(State(auth): State<Arc<HttpAuth>>, mut request: Request, next: Next) -> Response {
+    let peer = peer_of(&request);
     match request.uri().path() {
-        "/login" => return login(&auth, request).await,
+        "/login" => return login(&auth, peer, request).await,
         "/logout" => return logout(&auth),
         _ => {}
     }
-    match check_http(&auth.token, request.headers()) {
-        Ok(()) => next.run(request).await,
-        Err(refusal) => refuse(refusal, request.headers()),
+    let result = auth
+        .access
+        .authenticate(peer, |tokens| check_http(tokens, request.headers()));
+    match result {
+        Ok(caller) => {
+            request.extensions_mut().insert(caller);
+            next.run(request).await
+        }
+        Err(denied) => refuse(&denied, request.headers()),
     }
 }
 
 /// The `authorization` header if there is one, else the login cookie.
-fn check_http(token: &Token, headers: &HeaderMap) -> Result<(), Refusal> {
+fn check_http(tokens: &Tokens, headers: &HeaderMap) -> Result<Caller, Refusal> {
     if let Some(value) = headers.get(header::AUTHORIZATION) {
-        return check_bearer(token, value.as_bytes());
+        return check_bearer(tokens, value.as_bytes());
     }
     let mut result = Err(Refusal::Missing);
     for value in headers.get_all(header::COOKIE) {
@@ -234,8 +309,8 @@ fn check_http(token: &Token, headers: &HeaderMap) -> Result<(), Refusal> {
             if let Some((name, value)) = pair.trim().split_once('=')
                 && name == COOKIE
             {
-                if token.matches_cookie(value.trim().as_bytes()) {
-                    return Ok(());
+                if let Some(caller) = tokens.find_cookie(value.trim().as_bytes()) {
+                    return Ok(caller.clone());
                 }
                 result = Err(Refusal::Wrong);
             }
@@ -252,7 +327,11 @@ fn wants_html(headers: &HeaderMap) -> bool {
         .is_some_and(|v| v.contains("text/html"))
 }
 
-fn refuse(refusal: Refusal, headers: &HeaderMap) -> Response {
+fn refuse(denied: &Denied, headers: &HeaderMap) -> Response {
+    let refusal = match denied {
+        Denied::Refused(r) => *r,
+        Denied::Limited { .. } => return too_many(denied),
+    };
     let mut response = if wants_html(headers) {
         login_page(StatusCode::UNAUTHORIZED, login_note(refusal))
     } else {
@@ -271,6 +350,23 @@ fn refuse(refusal: Refusal, headers: &HeaderMap) -> Response {
     response
 }
 
+/// 429 with `Retry-After` for an address that failed too often.
+fn too_many(denied: &Denied) -> Response {
+    let body = serde_json::json!({ "error": denied.message() }).to_string();
+    let mut response = (
+        StatusCode::TOO_MANY_REQUESTS,
+        [(header::CONTENT_TYPE, "application/json")],
+        body,
+    )
+        .into_response();
+    if let Denied::Limited { retry_secs, .. } = denied
+        && let Ok(v) = HeaderValue::from_str(&retry_secs.to_string())
+    {
+        response.headers_mut().insert(header::RETRY_AFTER, v);
+    }
+    response
+}
+
 fn login_note(refusal: Refusal) -> &'static str {
     match refusal {
         Refusal::Wrong => "That token is not this server's token.",
@@ -280,20 +376,31 @@ fn login_note(refusal: Refusal) -> &'static str {
 
 /// `GET /login`: the form; `POST /login` (`token=...`, form-encoded): sets the cookie and
 /// goes to the page when the token is right, else the form again with 401.
-async fn login(auth: &HttpAuth, request: Request) -> Response {
+async fn login(auth: &HttpAuth, peer: Option<std::net::IpAddr>, request: Request) -> Response {
     if request.method() != Method::POST {
         return login_page(StatusCode::OK, "This motionmap server requires a token.");
     }
-    let Ok(body) = axum::body::to_bytes(request.into_body(), LOGIN_BODY_MAX).await else {
-        return login_page(StatusCode::BAD_REQUEST, "The login form was too large.");
+    if let Some(denied) = auth.access.limited(peer) {
+        return too_many(&denied);
+    }
+    let body = axum::body::to_bytes(request.into_body(), LOGIN_BODY_MAX);
+    let Ok(Ok(body)) = tokio::time::timeout(LOGIN_BODY_TIMEOUT, body).await else {
+        return login_page(
+            StatusCode::BAD_REQUEST,
+            "The login form was too large or too slow.",
+        );
     };
     let given = form_value(&body, "token").unwrap_or_default();
-    if !auth.token.matches(given.trim().as_bytes()) {
+    let tokens = auth.access.tokens();
+    let Some(cookie) = tokens
+        .find(given.trim().as_bytes())
+        .and_then(|caller| tokens.cookie_of(caller))
+    else {
+        auth.access.login_failed(peer);
         return login_page(StatusCode::UNAUTHORIZED, login_note(Refusal::Wrong));
-    }
+    };
     let cookie = format!(
-        "{COOKIE}={}; Path=/; HttpOnly; SameSite=Strict; Max-Age={}{}",
-        String::from_utf8_lossy(&auth.token.cookie),
+        "{COOKIE}={cookie}; Path=/; HttpOnly; SameSite=Strict; Max-Age={}{}",
         COOKIE_MAX_AGE.as_secs(),
         if auth.secure { "; Secure" } else { "" }
     );
@@ -559,9 +666,13 @@ mod tests {
 
     #[test]
     fn bearer_headers_and_cookies() {
-        let t = Token::new("tok").unwrap();
-        assert_eq!(check_bearer(&t, b"Bearer tok"), Ok(()));
-        assert_eq!(check_bearer(&t, b"bearer  tok "), Ok(()));
+        let t = Tokens::parse("tok", Path::new("tokens")).unwrap();
+        let admin = Ok(Caller {
+            name: "admin".into(),
+            role: Role::Admin,
+        });
+        assert_eq!(check_bearer(&t, b"Bearer tok"), admin);
+        assert_eq!(check_bearer(&t, b"bearer  tok "), admin);
         assert_eq!(check_bearer(&t, b"Bearer nope"), Err(Refusal::Wrong));
         assert_eq!(check_bearer(&t, b"Basic dG9rOg=="), Err(Refusal::Malformed));
         assert_eq!(check_bearer(&t, b"tok"), Err(Refusal::Malformed));
@@ -572,7 +683,7 @@ mod tests {
             header::COOKIE,
             HeaderValue::from_static("a=1; motionmap_token=746f6b"),
         );
-        assert_eq!(check_http(&t, &headers), Ok(()));
+        assert_eq!(check_http(&t, &headers), admin);
         headers.insert(
             header::COOKIE,
             HeaderValue::from_static("motionmap_token=00"),
@@ -583,7 +694,18 @@ mod tests {
             header::AUTHORIZATION,
             HeaderValue::from_static("Bearer tok"),
         );
-        assert_eq!(check_http(&t, &headers), Ok(()));
+        assert_eq!(check_http(&t, &headers), admin);
+    }
+
+    #[test]
+    fn a_read_token_may_not_retrain() {
+        let bot = Caller {
+            name: "bot".into(),
+            role: Role::Read,
+        };
+        let e = may_retrain(Some(&bot)).unwrap_err().to_string();
+        assert!(e.contains("token bot may not retrain"), "{e}");
+        assert!(may_retrain(None).is_ok());
     }
 
     #[test]

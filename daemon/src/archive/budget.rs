@@ -1,0 +1,115 @@
+//! One search's work, bounded: before a search runs, its work is counted (the index runs on
+//! every node its widened keys cover, summed over the keys). Over the budget it is refused
+//! ([`crate::error::Error::TooMuchWork`]: `RESOURCE_EXHAUSTED`, HTTP 429) naming the work and
+//! the budget; over [`HEAVY_WORK`] it is heavy, and at most [`HEAVY_AT_ONCE`] heavy searches
+//! run at once (others wait up to [`HEAVY_WAIT`], then are refused), so light searches from
+//! other clients keep their cores.
+
+use super::Archive;
+use crate::error::{Error, Result};
+use crate::request::Search;
+use motionmap_engine::index;
+use std::time::Duration;
+
+/// Runs one search may visit by default (a few hundred milliseconds at most).
+pub const DEFAULT_SEARCH_BUDGET: u64 = 4_000_000;
+/// A search visiting more runs than this is heavy.
+pub const HEAVY_WORK: u64 = 100_000;
+/// Heavy searches running at once.
+pub const HEAVY_AT_ONCE: usize = 1;
+/// How long a heavy search waits for its turn before it is refused.
+pub const HEAVY_WAIT: Duration = Duration::from_secs(5);
+
+/// The heavy searches running now.
+#[derive(Debug, Default)]
+pub(super) struct Heavy {
+    running: std::sync::Mutex<usize>,
+    done: std::sync::Condvar,
+}
+
+/// A heavy search's turn; released when dropped.
+struct Turn<'a>(&'a Heavy);
+
+impl Drop for Turn<'_> {
+    fn drop(&mut self) {
+        let mut n = self.0.running.lock().unwrap_or_else(|e| e.into_inner());
+        *n -= 1;
+        self.0.done.notify_one();
+    }
+}
+
+impl Heavy {
+    fn turn(&self) -> Option<Turn<'_>> {
+        let n = self.running.lock().unwrap_or_else(|e| e.into_inner());
+        let (mut n, _) = self
+            .done
+            .wait_timeout_while(n, HEAVY_WAIT, |n| *n >= HEAVY_AT_ONCE)
+            .unwrap_or_else(|e| e.into_inner());
+        if *n >= HEAVY_AT_ONCE {
+            return None;
+        }
+        *n += 1;
+        Some(Turn(self))
+    }
+}
+
+impl Archive {
+    /// Sets the runs one search may visit.
+    pub fn set_search_budget(&self, runs: u64) {
+        self.search_budget
+            .store(runs, std::sync::atomic::Ordering::Relaxed);
+    }
+
+    /// The runs `search` would visit on its generation.
+    fn search_work(&self, search: &Search) -> Result<u64> {
+        let s = self.serving();
+        let g = s.generation_checked(search.generation)?;
+        let q = &search.query;
+        let mut work = 0u64;
+        let mut prev = None;
+        for &k in q.keys() {
+            if prev == Some(k) {
+                continue;
+            }
+            prev = Some(k);
+            g.check_node(k)?;
+            work += index::expand(g.map(), k, q.threshold())
+                .iter()
+                .map(|&n| g.index.runs_of(n).len() as u64)
+                .sum::<u64>();
+        }
+        Ok(work)
+    }
+
+    /// Runs `f` (the search) if its work is within the budget, waiting for a turn when it
+    /// is heavy.
+    pub(super) fn within_budget<T>(
+        &self,
+        search: &Search,
+        f: impl FnOnce() -> Result<T>,
+    ) -> Result<T> {
+        let budget = self
+            .search_budget
+            .load(std::sync::atomic::Ordering::Relaxed);
+        let work = self.search_work(search)?;
+        if work > budget {
+            return Err(Error::TooMuchWork(format!(
+                "search too wide: its {} keys at threshold {} cover {work} index runs, over the \
+                 budget of {budget} per search; use a smaller threshold or fewer keys",
+                search.query.keys().len(),
+                search.query.threshold()
+            )));
+        }
+        if work <= HEAVY_WORK {
+            return f();
+        }
+        let Some(_turn) = self.heavy.turn() else {
+            return Err(Error::TooMuchWork(format!(
+                "the server is busy with other wide searches ({HEAVY_AT_ONCE} at once); this one \
+                 ({work} index runs) waited {} s: try again",
+                HEAVY_WAIT.as_secs()
+            )));
+        };
+        f()
+    }
+}

@@ -4,7 +4,7 @@
 
 use super::Archive;
 use crate::store::{FileRecord, FileState};
-use motionmap_engine::{bvh, pose};
+use motionmap_engine::{pose, take};
 use std::collections::{HashMap, VecDeque};
 use std::path::{Component, Path};
 use std::sync::Arc;
@@ -29,15 +29,20 @@ pub fn still_being_written(look: &Look, mtime_ns: i64, now: SystemTime) -> bool 
     match look {
         Look::Unsettled => true,
         Look::Read(Prepared {
-            parsed: Some(Err(_)),
+            parsed: Some(takes),
             ..
-        }) => recent(),
+        }) if takes.iter().any(|(_, t)| t.is_err()) => recent(),
         _ => false,
     }
 }
 
-/// A parsed take: (frames, frame time, posture vectors), or the error naming the file.
-pub type Parsed = std::result::Result<(usize, f32, Vec<f32>), String>;
+/// One take of a file: (frames, frame time, posture vectors), or the error naming it.
+pub type TakeResult = std::result::Result<(usize, f32, Vec<f32>), String>;
+
+/// A parsed file: each of its takes by key (the file's path, or `PATH#STACK` for the stacks
+/// of an FBX file with several); a file that cannot be parsed at all is one failed take at
+/// its own path.
+pub type Parsed = Vec<(String, TakeResult)>;
 
 /// Recently parsed contents by (hash, size), so that copies of a take (real archives repeat
 /// themselves: the same take in several folders, re-delivered shoots) are parsed once. Only
@@ -50,8 +55,9 @@ pub struct ContentCache {
     bytes: usize,
 }
 
-/// A cached parse: frames, frame time, posture vectors.
-type CachedTake = (usize, f32, Arc<[f32]>);
+/// A cached parse: each take's stack (none for a file of one take), frames, frame time and
+/// posture vectors; the keys are made again for the path of the copy.
+type CachedTake = Vec<(Option<String>, usize, f32, Arc<[f32]>)>;
 
 /// The [`ContentCache`]'s budget: the vectors of about 280 k frames.
 pub const CONTENT_CACHE_BYTES: usize = 64 << 20;
@@ -63,32 +69,47 @@ impl ContentCache {
         self.entries.len()
     }
 
-    /// The parse of an equal content seen before.
-    pub fn get(&self, hash: u64, size: u64) -> Option<Parsed> {
-        self.entries
-            .get(&(hash, size))
-            .map(|(frames, ft, v)| Ok((*frames, *ft, v.to_vec())))
+    /// The parse of an equal content seen before, with the keys of the file `rel`.
+    pub fn get(&self, hash: u64, size: u64, rel: &str) -> Option<Parsed> {
+        self.entries.get(&(hash, size)).map(|takes| {
+            takes
+                .iter()
+                .map(|(stack, frames, ft, v)| {
+                    (
+                        take::key(rel, stack.as_deref()),
+                        Ok((*frames, *ft, v.to_vec())),
+                    )
+                })
+                .collect()
+        })
     }
 
-    /// Keeps a successful parse, dropping the oldest past the budget.
+    /// Keeps a parse whose takes all succeeded, dropping the oldest past the budget.
     pub fn put(&mut self, hash: u64, size: u64, parsed: &Parsed) {
-        let Ok((frames, ft, vectors)) = parsed else {
-            return;
-        };
-        let cost = vectors.len() * 4;
-        if cost > CONTENT_CACHE_BYTES || self.entries.contains_key(&(hash, size)) {
+        let mut takes = Vec::with_capacity(parsed.len());
+        for (key, result) in parsed {
+            let Ok((frames, ft, vectors)) = result else {
+                return;
+            };
+            let stack = take::split_key(key).1.map(str::to_string);
+            takes.push((stack, *frames, *ft, Arc::<[f32]>::from(vectors.as_slice())));
+        }
+        let cost: usize = takes.iter().map(|t| t.3.len() * 4).sum();
+        if takes.is_empty()
+            || cost > CONTENT_CACHE_BYTES
+            || self.entries.contains_key(&(hash, size))
+        {
             return;
         }
         while self.bytes + cost > CONTENT_CACHE_BYTES {
             let Some(old) = self.order.pop_front() else {
                 break;
             };
-            if let Some((_, _, v)) = self.entries.remove(&old) {
-                self.bytes -= v.len() * 4;
+            if let Some(t) = self.entries.remove(&old) {
+                self.bytes -= t.iter().map(|t| t.3.len() * 4).sum::<usize>();
             }
         }
-        self.entries
-            .insert((hash, size), (*frames, *ft, vectors.as_slice().into()));
+        self.entries.insert((hash, size), takes);
         self.order.push_back((hash, size));
         self.bytes += cost;
     }
@@ -146,21 +167,20 @@ pub fn same_stat(abs: &Path, size: u64, mtime: i64) -> bool {
     std::fs::metadata(abs).is_ok_and(|m| (m.len(), mtime_ns(&m)) == (size, mtime))
 }
 
-/// Parses a take and computes its posture vectors.
+/// Parses a take file and computes the posture vectors of each of its takes.
 pub fn parse_take(rel: &str, bytes: &[u8]) -> Parsed {
-    bvh::parse(bytes)
-        .map_err(|e| e.in_file(rel).to_string())
-        .and_then(|m| {
-            pose::posture_vectors(&m)
-                .map(|v| (m.frames, m.frame_time, v))
-                .map_err(|e| format!("{rel}: {e}"))
-        })
-}
-
-/// Whether `name` has a take's extension.
-pub fn is_take_name(name: &Path) -> bool {
-    name.extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("bvh"))
+    match take::parse(rel, bytes) {
+        Err(e) => vec![(rel.to_string(), Err(e.to_string()))],
+        Ok(takes) => takes
+            .into_iter()
+            .map(|(key, m)| {
+                let vectors = pose::posture_vectors(&m)
+                    .map(|v| (m.frames, m.frame_time, v))
+                    .map_err(|e| format!("{key}: {e}"));
+                (key, vectors)
+            })
+            .collect(),
+    }
 }
 
 /// A record's size and state say its content is indexed (or failed for good).
@@ -171,7 +191,7 @@ fn settled_record(k: &FileRecord, size: u64) -> bool {
 impl Archive {
     /// [`parse_take`], or the parse of an equal content seen lately.
     fn parse_cached(&self, rel: &str, hash: u64, size: u64, bytes: &[u8]) -> Parsed {
-        if let Some(p) = self.contents.lock().unwrap().get(hash, size) {
+        if let Some(p) = self.contents.lock().unwrap().get(hash, size, rel) {
             return p;
         }
         let parsed = parse_take(rel, bytes);
@@ -186,9 +206,6 @@ impl Archive {
             return None;
         }
         let rel = abs.strip_prefix(&self.root).ok()?;
-        if !is_take_name(rel) {
-            return None;
-        }
         let parts: Option<Vec<&str>> = rel
             .components()
             .map(|c| match c {
@@ -196,7 +213,7 @@ impl Archive {
                 _ => None,
             })
             .collect();
-        Some(parts?.join("/"))
+        Some(parts?.join("/")).filter(|rel| take::is_take_path(rel))
     }
 
     /// Every take under the root (symlinks are not followed), in path order.
@@ -239,7 +256,8 @@ impl Archive {
             Err(_) => return Look::Unsettled,
         };
         let (size, mtime) = (meta.len(), mtime_ns(&meta));
-        let known = self.serving().files.get(rel).cloned();
+        // The takes of one file share its size, mtime and hash: any of them tells.
+        let known = self.serving().records_of(rel).into_iter().next();
         if known
             .as_ref()
             .is_some_and(|k| settled_record(k, size) && k.mtime_ns == mtime)
@@ -276,14 +294,29 @@ mod tests {
         let mut c = ContentCache::default();
         let big = vec![0.5f32; CONTENT_CACHE_BYTES / 4 / 3];
         for h in 0..4 {
-            c.put(h, 1, &Ok((1, 0.1, big.clone())));
+            c.put(h, 1, &vec![("x.bvh".into(), Ok((1, 0.1, big.clone())))]);
         }
         // The oldest went first; failures are never kept.
-        assert!(c.get(0, 1).is_none());
-        assert_eq!(c.get(3, 1).unwrap().unwrap().2, big);
-        assert!(c.get(3, 2).is_none());
-        c.put(9, 1, &Err("bad".into()));
-        assert!(c.get(9, 1).is_none());
+        assert!(c.get(0, 1, "y.bvh").is_none());
+        let got = c.get(3, 1, "y.bvh").unwrap();
+        assert_eq!(got[0].0, "y.bvh", "the keys are the copy's");
+        assert_eq!(got[0].1.as_ref().unwrap().2, big);
+        assert!(c.get(3, 2, "y.bvh").is_none());
+        c.put(9, 1, &vec![("x.bvh".into(), Err("bad".into()))]);
+        assert!(c.get(9, 1, "y.bvh").is_none());
+        // The stacks of an FBX file come back under the copy's path.
+        let two = vec![
+            ("a.fbx#S1".to_string(), Ok((1, 0.1, vec![1.0]))),
+            ("a.fbx#S2".to_string(), Ok((2, 0.1, vec![2.0, 3.0]))),
+        ];
+        c.put(7, 7, &two);
+        let keys: Vec<String> = c
+            .get(7, 7, "b/c.fbx")
+            .unwrap()
+            .into_iter()
+            .map(|t| t.0)
+            .collect();
+        assert_eq!(keys, ["b/c.fbx#S1", "b/c.fbx#S2"]);
         assert!(c.bytes <= CONTENT_CACHE_BYTES);
     }
 
@@ -303,13 +336,13 @@ mod tests {
             (now.duration_since(UNIX_EPOCH).unwrap().as_secs_f64() - secs_ago) as i64
                 * 1_000_000_000
         };
-        let broken = read(Some(Err("bad".into())));
+        let broken = read(Some(vec![("a".into(), Err("bad".into()))]));
         assert!(still_being_written(&broken, ns(1.0), now));
         assert!(!still_being_written(&broken, ns(3.0), now));
         // An mtime far in the future does not keep a broken take pending.
         assert!(!still_being_written(&broken, ns(-3600.0), now));
         assert!(still_being_written(&Look::Unsettled, ns(3600.0), now));
-        let good = read(Some(Ok((1, 0.1, vec![0.0; pose::DIM]))));
+        let good = read(Some(vec![("a".into(), Ok((1, 0.1, vec![0.0; pose::DIM])))]));
         assert!(!still_being_written(&good, ns(0.0), now));
         assert!(!still_being_written(&read(None), ns(0.0), now));
         assert!(!still_being_written(&Look::Gone, ns(0.0), now));

@@ -7,6 +7,7 @@ pub mod convert;
 pub mod standard;
 
 use crate::archive::Archive;
+use crate::auth::{self, Caller};
 use crate::error::{Error, off_thread};
 use crate::request::{self, Export, Icon, MapPicture, Page, Retrain, Search, Trajectory};
 use motionmap_proto as pb;
@@ -34,6 +35,8 @@ impl From<Error> for Status {
             | Error::Changed(_)
             | Error::Busy(_) => Status::failed_precondition(message),
             Error::Unavailable(_) => Status::unavailable(message),
+            Error::PermissionDenied(_) => Status::permission_denied(message),
+            Error::TooMuchWork(_) => Status::resource_exhausted(message),
             Error::Store(_) | Error::Internal(_) => Status::internal(message),
         }
     }
@@ -73,9 +76,8 @@ impl Service {
         &self,
         rpc: &str,
         started: Instant,
-        result: Result<T, Error>,
+        result: Result<T, Status>,
     ) -> Result<T, Status> {
-        let result = result.map_err(Status::from);
         let outcome = match &result {
             Ok(_) => "ok".to_string(),
             Err(s) => format!("{:?}", s.code()).to_lowercase(),
@@ -189,7 +191,7 @@ impl pb::motion_map_server::MotionMap for Service {
         let r = req.into_inner();
         let result = request::threshold(r.threshold)
             .and_then(|threshold| self.archive.expand(r.generation, r.node, threshold));
-        let nodes = self.counted("ExpandKey", started, result)?;
+        let nodes = self.counted("ExpandKey", started, result.map_err(Status::from))?;
         Ok(Response::new(pb::ExpandKeyReply { nodes }))
     }
 
@@ -199,7 +201,11 @@ impl pb::motion_map_server::MotionMap for Service {
     ) -> Result<Response<pb::LocateReply>, Status> {
         let started = Instant::now();
         let r = req.into_inner();
-        let located = self.counted("Locate", started, self.archive.locate(&r.file, r.frame))?;
+        let located = self.counted(
+            "Locate",
+            started,
+            self.archive.locate(&r.file, r.frame).map_err(Status::from),
+        )?;
         Ok(Response::new(convert::located(located)))
     }
 
@@ -217,7 +223,10 @@ impl pb::motion_map_server::MotionMap for Service {
         req: Request<pb::SearchRequest>,
     ) -> Result<Response<pb::SearchReply>, Status> {
         let started = Instant::now();
-        let result = Search::try_from(req.get_ref()).and_then(|s| self.archive.search(&s));
+        let result = match Search::try_from(req.get_ref()) {
+            Ok(search) => self.run(move |a| a.search(&search)).await,
+            Err(e) => Err(Status::from(e)),
+        };
         let found = self.counted("Search", started, result)?;
         Ok(Response::new(convert::found(found)))
     }
@@ -228,8 +237,10 @@ impl pb::motion_map_server::MotionMap for Service {
         &self,
         req: Request<pb::ExportRequest>,
     ) -> Result<Response<Self::ExportSegmentStream>, Status> {
+        let who = auth::caller_name(req.extensions().get::<Caller>()).to_string();
         let r = req.into_inner();
         let export = Export::new(&r.file, r.start, r.end)?;
+        tracing::info!(token = %who, file = %export.file, start = export.start, end = export.end, "export (gRPC)");
         let bytes = self.run(move |a| a.export(&export)).await?;
         let chunks: Vec<Result<pb::Chunk, Status>> = bytes
             .chunks(CHUNK)
@@ -244,7 +255,10 @@ impl pb::motion_map_server::MotionMap for Service {
         &self,
         req: Request<pb::RetrainRequest>,
     ) -> Result<Response<Self::RetrainStream>, Status> {
+        let caller = req.extensions().get::<Caller>().cloned();
+        auth::may_retrain(caller.as_ref())?;
         let opts = Retrain::try_from(req.get_ref())?;
+        tracing::info!(token = %auth::caller_name(caller.as_ref()), "retrain requested");
         if self.archive.status().training.is_some() {
             return Err(Error::Busy("a retrain is already running".into()).into());
         }

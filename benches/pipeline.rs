@@ -299,7 +299,6 @@ fn synthetic_archive(frames: usize) -> (PathBuf, Vec<PathBuf>) {
     (dir, paths)
 }
 
-
 /// The number after `key=` in the last log line containing `line`.
 fn log_figure(log: &str, line: &str, key: &str) -> Option<f64> {
     log.lines()

@@ -209,3 +209,51 @@ fn a_planted_unique_motion_is_found_at_exactly_its_frames() {
     );
     assert_eq!(found.files, 1);
 }
+
+/// Mean distance of `rig`'s take of the script from the CMU reference, and the typical
+/// distance between different postures of the script (its frames against the same frames
+/// two seconds later).
+fn family_distance(rig: Rig) -> (f32, f32) {
+    let reference = away_from_joins(at_30fps(script_at(Rig::Cmu, 5)));
+    let shifted: Vec<f32> = reference[60 * pose::DIM..]
+        .iter()
+        .chain(&reference[..60 * pose::DIM])
+        .copied()
+        .collect();
+    let apart = mean_distance(&reference, &shifted);
+    let other = away_from_joins(at_30fps(script_at(rig, 5)));
+    (mean_distance(&reference, &other), apart)
+}
+
+#[test]
+fn every_rig_family_lands_where_the_full_rig_does() {
+    // Every point a joint of the rig (long spine, fingers, dummy root, prefixed names,
+    // names that say nothing): as close as the dialects are to each other.
+    for rig in [
+        Rig::LongSpine,
+        Rig::Fingers,
+        Rig::DummyRoot,
+        Rig::Prefixed,
+        Rig::Meaningless,
+    ] {
+        let (d, apart) = family_distance(rig);
+        eprintln!(
+            "{rig:?}: {d:.2e} ({:.3} % of {apart:.4})",
+            100.0 * d / apart
+        );
+        assert!(d < 0.02 * apart, "{rig:?}: {d} vs {apart} between postures");
+    }
+    // Derived points: the toes from the ankle (the synthetic toe joint bends, the derived
+    // toe cannot), the chest and neck along Spine → Head (the short spine cannot bend at
+    // chest or neck, so its head and shoulders move too). Bounds from the measured values
+    // (docs/notes/issue-12.md) with some room.
+    // Measured: no toes 1.0 %, short spine 3.0 % of the distance between postures.
+    for (rig, most) in [(Rig::NoToes, 0.015), (Rig::ShortSpine, 0.04)] {
+        let (d, apart) = family_distance(rig);
+        eprintln!(
+            "{rig:?}: {d:.2e} ({:.3} % of {apart:.4})",
+            100.0 * d / apart
+        );
+        assert!(d < most * apart, "{rig:?}: {d} vs {apart} between postures");
+    }
+}

@@ -18,6 +18,7 @@
 //! (e.g. a team server's self-signed one). Add [`Client::with_token`] for a daemon started
 //! with `--token-file`.
 
+pub mod inspect;
 pub mod render;
 
 use std::error::Error as StdError;

@@ -130,9 +130,10 @@ pub fn search_text(reply: &SearchReply) -> String {
     for (segment, range) in reply.segments.iter().zip(&ranges) {
         let frames = u64::from(segment.end.saturating_sub(segment.start)) + 1;
         out.push_str(&format!(
-            "{:<file_width$}  {range:>range_width$}  ({})\n",
+            "{:<file_width$}  {range:>range_width$}  ({}){}\n",
             segment.file,
             plural(frames, "frame", "frames"),
+            if segment.mirrored { "  mirrored" } else { "" },
         ));
     }
     out
@@ -325,11 +326,13 @@ mod tests {
                     file: "walk/walk01.bvh".into(),
                     start: 120,
                     end: 245,
+                    ..Default::default()
                 },
                 Segment {
                     file: "run.bvh".into(),
                     start: 7,
                     end: 7,
+                    mirrored: true,
                 },
             ],
             expanded: vec![
@@ -352,7 +355,7 @@ mod tests {
             v["segments"],
             json!([
                 {"file": "walk/walk01.bvh", "start": 120, "end": 245},
-                {"file": "run.bvh", "start": 7, "end": 7},
+                {"file": "run.bvh", "start": 7, "end": 7, "mirrored": true},
             ])
         );
         assert_eq!(v["expanded"], json!([[4, 5, 25], [30]]));
@@ -367,7 +370,7 @@ mod tests {
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(lines[0], "generation 3: 2 segments in 2 files");
         assert_eq!(lines[1], "walk/walk01.bvh  120-245  (126 frames)");
-        assert_eq!(lines[2], "run.bvh              7-7  (1 frame)");
+        assert_eq!(lines[2], "run.bvh              7-7  (1 frame)  mirrored");
         let mut cut = search();
         cut.total = 40;
         cut.files = 1;

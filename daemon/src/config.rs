@@ -2,8 +2,10 @@
 //! variables and an optional TOML file (flags and environment win over the file).
 
 use clap::Parser;
+use motionmap_engine::rig::Aliases;
 use motionmap_engine::som::{self, Trainer};
 use serde::{Deserialize, Deserializer};
+use std::collections::BTreeMap;
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 
@@ -71,6 +73,12 @@ pub struct Config {
     #[arg(long, env = "MOTIONMAP_INSECURE")]
     #[serde(default)]
     pub insecure: bool,
+    /// The studio's joint names for canonical points, config file only: `[aliases]` with
+    /// `left_hip = ["Oberschenkel_L"]` (point names as in the README), tried before the
+    /// built-in names.
+    #[arg(skip)]
+    #[serde(default)]
+    pub aliases: BTreeMap<String, Vec<String>>,
 }
 
 /// A bad configuration, naming the file or setting.
@@ -112,8 +120,10 @@ impl Config {
             tls_cert: self.tls_cert.or(file.tls_cert),
             tls_key: self.tls_key.or(file.tls_key),
             insecure: self.insecure || file.insecure,
+            aliases: file.aliases,
         }
         .validated()
+        .and_then(|c| c.rig_aliases().map_err(|e| err_in(&path, e)).map(|_| c))
     }
 
     fn from_toml_file(path: &Path) -> Result<Config, ConfigError> {
@@ -165,6 +175,16 @@ impl Config {
         Ok(self)
     }
 
+    /// The `[aliases]` table as the engine's aliases; an unknown point name is refused.
+    pub fn rig_aliases(&self) -> Result<Aliases, String> {
+        Aliases::from_pairs(
+            self.aliases
+                .iter()
+                .map(|(point, joints)| (point.as_str(), joints.as_slice())),
+        )
+        .map_err(|e| format!("[aliases]: {e}"))
+    }
+
     /// Training epochs with their default.
     pub fn epochs(&self) -> usize {
         self.epochs.unwrap_or(som::DEFAULT_EPOCHS)
@@ -191,6 +211,14 @@ impl Config {
     /// The web UI address with its default.
     pub fn http_addr(&self) -> SocketAddr {
         self.http.unwrap_or_else(|| ([127, 0, 0, 1], 50080).into())
+    }
+}
+
+/// An error in the config file at `path`.
+fn err_in(path: &Path, message: String) -> ConfigError {
+    ConfigError::File {
+        path: path.display().to_string(),
+        message,
     }
 }
 

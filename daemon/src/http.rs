@@ -24,7 +24,7 @@
 //! | `GET /api/trajectory?file=&generation=` | `{generation, file, frames, frame_time, runs: [[node, first, last], ...]}`: the node of every frame, run-length coded (`GetFileNodes`) |
 //! | `GET /api/locate?file=&frame=` | as `motionmap locate --json` |
 //! | `GET /api/expand?node=&threshold=&generation=` | `{generation, node, threshold, nodes: [...]}` |
-//! | `GET /api/search?keys=1,2&threshold=&max_frames=&generation=&offset=&limit=` | as `motionmap search --json`, plus `keys`, `threshold` and `offset`; `limit` default 100, ≤ 10000 |
+//! | `GET /api/search?keys=1,2&threshold=&max_frames=&generation=&offset=&limit=&mirror=` | as `motionmap search --json`, plus `keys`, `threshold` and `offset`; `limit` default 100, ≤ 10000; `mirror=true` also searches the mirrored keys (segments found only so carry `"mirrored": true`) |
 //! | `GET /api/export?file=&start=&end=` | the segment as a BVH download (`Content-Disposition: attachment; filename="walk_12-80.bvh"`) |
 //!
 //! `neighbour_distance` is the median distance d̃ between the model vectors of
@@ -487,8 +487,12 @@ async fn search(State(a): State<Shared>, p: Params) -> ApiResult {
         "generation",
         "offset",
         "limit",
+        "mirror",
     ])?;
     let offset = at_most("offset", p.u32_or("offset", 0)?, SEARCH_MAX)?;
+    let mirror = p
+        .parsed::<bool>("mirror", "true or false")?
+        .unwrap_or(false);
     let limit = at_most("limit", p.u32_or("limit", SEARCH_PAGE)?, SEARCH_MAX)?;
     let search = Search::new(
         p.generation()?,
@@ -499,6 +503,7 @@ async fn search(State(a): State<Shared>, p: Params) -> ApiResult {
         // end, then skip to the page.
         (offset + limit).clamp(1, SEARCH_MAX),
     )?;
+    let search = Search { mirror, ..search };
     let mut reply = convert::found(a.search(&search)?);
     reply.segments = reply
         .segments

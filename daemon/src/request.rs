@@ -40,6 +40,8 @@ pub struct Search {
     pub query: Query,
     /// Segments returned at most, 1..=[`MAX_SEGMENTS`].
     pub limit: usize,
+    /// Also search the left-right mirrored keys ([`motionmap_engine::mirror`]).
+    pub mirror: bool,
 }
 
 impl Search {
@@ -57,6 +59,7 @@ impl Search {
             generation,
             query,
             limit: limit.min(MAX_SEGMENTS),
+            mirror: false,
         })
     }
 }

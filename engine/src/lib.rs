@@ -15,8 +15,10 @@ pub mod bvh;
 pub mod cluster;
 pub mod index;
 pub mod map;
+pub mod mirror;
 pub mod pose;
 pub mod render;
+pub mod rig;
 pub mod samples;
 pub mod som;
 #[cfg(any(test, feature = "synth"))]

@@ -7,6 +7,7 @@
 //! land on the same nodes.
 
 use crate::bvh::{Channel, Motion, Skeleton};
+use crate::rig::{self, Aliases, Mapping, RigError};
 use glam::{Mat3, Quat, Vec3};
 use rayon::prelude::*;
 
@@ -123,45 +124,55 @@ impl Point {
         }
     }
 
-    /// Base names tried for this point, in priority order; sided points get side marks added.
-    fn aliases(self) -> (&'static [&'static str], Option<bool>) {
-        const SHOULDER: &[&str] = &["upperarm", "arm", "shoulder"];
-        const ELBOW: &[&str] = &["forearm", "lowerarm", "elbow"];
-        const WRIST: &[&str] = &["hand", "wrist"];
-        const HIP: &[&str] = &["upleg", "upperleg", "thigh", "hip"];
-        const KNEE: &[&str] = &["leg", "lowerleg", "knee", "calf", "shin"];
-        const ANKLE: &[&str] = &["foot", "ankle"];
-        const TOE: &[&str] = &["toebase", "toes", "toe", "ball"];
+    /// The point's name in files and JSON (`pelvis`, `left_shoulder`, …; README).
+    pub fn name(self) -> &'static str {
         match self {
-            Point::Pelvis => (&["hips", "pelvis", "hip"], None),
-            Point::Spine => (&["spine", "spine01", "lowerback", "abdomen"], None),
-            Point::Chest => (
-                &[
-                    "chest",
-                    "spine2",
-                    "spine03",
-                    "spine1",
-                    "upperchest",
-                    "spine02",
-                ],
-                None,
-            ),
-            Point::Neck => (&["neck", "neck01", "neck1"], None),
-            Point::Head => (&["head"], None),
-            Point::LeftShoulder => (SHOULDER, Some(true)),
-            Point::LeftElbow => (ELBOW, Some(true)),
-            Point::LeftWrist => (WRIST, Some(true)),
-            Point::RightShoulder => (SHOULDER, Some(false)),
-            Point::RightElbow => (ELBOW, Some(false)),
-            Point::RightWrist => (WRIST, Some(false)),
-            Point::LeftHip => (HIP, Some(true)),
-            Point::LeftKnee => (KNEE, Some(true)),
-            Point::LeftAnkle => (ANKLE, Some(true)),
-            Point::LeftToe => (TOE, Some(true)),
-            Point::RightHip => (HIP, Some(false)),
-            Point::RightKnee => (KNEE, Some(false)),
-            Point::RightAnkle => (ANKLE, Some(false)),
-            Point::RightToe => (TOE, Some(false)),
+            Point::Pelvis => "pelvis",
+            Point::Spine => "spine",
+            Point::Chest => "chest",
+            Point::Neck => "neck",
+            Point::Head => "head",
+            Point::LeftShoulder => "left_shoulder",
+            Point::LeftElbow => "left_elbow",
+            Point::LeftWrist => "left_wrist",
+            Point::RightShoulder => "right_shoulder",
+            Point::RightElbow => "right_elbow",
+            Point::RightWrist => "right_wrist",
+            Point::LeftHip => "left_hip",
+            Point::LeftKnee => "left_knee",
+            Point::LeftAnkle => "left_ankle",
+            Point::LeftToe => "left_toe",
+            Point::RightHip => "right_hip",
+            Point::RightKnee => "right_knee",
+            Point::RightAnkle => "right_ankle",
+            Point::RightToe => "right_toe",
+        }
+    }
+
+    /// The point called `name` ([`Point::name`]).
+    pub fn from_name(name: &str) -> Option<Point> {
+        POINTS.into_iter().find(|p| p.name() == name)
+    }
+
+    /// The same point on the other side of the body (itself on the midline).
+    pub fn mirrored(self) -> Point {
+        use Point::*;
+        match self {
+            LeftShoulder => RightShoulder,
+            LeftElbow => RightElbow,
+            LeftWrist => RightWrist,
+            RightShoulder => LeftShoulder,
+            RightElbow => LeftElbow,
+            RightWrist => LeftWrist,
+            LeftHip => RightHip,
+            LeftKnee => RightKnee,
+            LeftAnkle => RightAnkle,
+            LeftToe => RightToe,
+            RightHip => LeftHip,
+            RightKnee => LeftKnee,
+            RightAnkle => LeftAnkle,
+            RightToe => LeftToe,
+            p => p,
         }
     }
 }
@@ -169,8 +180,8 @@ impl Point {
 /// Errors turning a take into posture vectors.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PoseError {
-    #[error("rig cannot be mapped: no joint found for {}", .missing.join(", "))]
-    Unmapped { missing: Vec<&'static str> },
+    #[error(transparent)]
+    Unmapped(#[from] RigError),
     #[error("degenerate rig: body length {length} (head to ankle) is not positive")]
     Degenerate { length: f32 },
     #[error("value {value} in frame {frame} is not a finite number")]
@@ -215,61 +226,13 @@ pub struct Up(pub Vec3);
 /// How a rig's joints map onto the canonical points, plus its up axis and body length.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RigMap {
-    /// Joint index of every canonical point, in [`POINTS`] order.
-    pub joints: [usize; POINTS.len()],
+    /// Where every canonical point comes from ([`rig::map_points`]).
+    pub mapping: Mapping,
     /// Rotation taking the rig's up axis to +Y.
     pub up_to_y: Quat,
     pub up: Vec3,
     /// Head-to-ankle length along the skeleton, the unit of the posture vectors.
     pub body_length: f32,
-}
-
-/// Lower-case, without any namespace prefix (`mixamorig:`) and without separators.
-fn normalise(name: &str) -> String {
-    let base = name.rsplit(':').next().unwrap_or(name);
-    base.chars()
-        .filter(|c| c.is_ascii_alphanumeric())
-        .map(|c| c.to_ascii_lowercase())
-        .collect()
-}
-
-fn candidates(base: &str, side: Option<bool>) -> Vec<String> {
-    match side {
-        None => vec![base.to_string()],
-        Some(left) => {
-            let (word, letter) = if left { ("left", "l") } else { ("right", "r") };
-            vec![
-                format!("{word}{base}"),
-                format!("{base}{letter}"),
-                format!("{letter}{base}"),
-                format!("{base}{word}"),
-            ]
-        }
-    }
-}
-
-/// Finds the canonical points of a skeleton through the alias table.
-pub fn find_points(skel: &Skeleton) -> Result<[usize; POINTS.len()], PoseError> {
-    let names: Vec<String> = skel.joints.iter().map(|j| normalise(&j.name)).collect();
-    let mut found = [usize::MAX; POINTS.len()];
-    let mut missing = Vec::new();
-    for p in POINTS {
-        let (bases, side) = p.aliases();
-        let hit = bases.iter().find_map(|b| {
-            candidates(b, side)
-                .iter()
-                .find_map(|c| names.iter().position(|n| n == c))
-        });
-        match hit {
-            Some(j) => found[p.index()] = j,
-            None => missing.push(p.label()),
-        }
-    }
-    if missing.is_empty() {
-        Ok(found)
-    } else {
-        Err(PoseError::Unmapped { missing })
-    }
 }
 
 fn axis_rotation(ch: Channel, degrees: f32) -> Mat3 {
@@ -284,8 +247,19 @@ fn axis_rotation(ch: Channel, degrees: f32) -> Mat3 {
 /// World positions of every joint for one frame's channel values (`None`: the rest pose,
 /// offsets only). Position channels replace the offset on their axis.
 pub fn world_positions(skel: &Skeleton, frame: Option<&[f32]>, out: &mut Vec<Vec3>) {
+    let mut rots = Vec::with_capacity(skel.joints.len());
+    world_transforms(skel, frame, out, &mut rots);
+}
+
+/// World positions and rotations of every joint for one frame (as [`world_positions`]).
+pub fn world_transforms(
+    skel: &Skeleton,
+    frame: Option<&[f32]>,
+    out: &mut Vec<Vec3>,
+    rots: &mut Vec<Mat3>,
+) {
     out.clear();
-    let mut rots: Vec<Mat3> = Vec::with_capacity(skel.joints.len());
+    rots.clear();
     for joint in &skel.joints {
         let mut t = joint.offset;
         let mut r = Mat3::IDENTITY;
@@ -351,12 +325,18 @@ fn up_of(v: Vec3, strict: bool) -> Option<Vec3> {
     Some(axis * comp.signum())
 }
 
-/// Maps a take's rig: canonical points, up axis (from the rest pose, or from the frames
-/// when the rest pose is not upright, as in rigs whose bones run along X) and body length.
+/// Maps a take's rig with the built-in names only ([`map_rig_with`]).
 pub fn map_rig(motion: &Motion) -> Result<RigMap, PoseError> {
+    map_rig_with(motion, &Aliases::none())
+}
+
+/// Maps a take's rig: canonical points ([`rig::map_points`], with a studio's `aliases`),
+/// up axis (from the rest pose, or from the frames when the rest pose is not upright, as in
+/// rigs whose bones run along X) and body length.
+pub fn map_rig_with(motion: &Motion, aliases: &Aliases) -> Result<RigMap, PoseError> {
     let skel = &motion.skeleton;
-    let joints = find_points(skel)?;
-    let j = |p: Point| joints[p.index()];
+    let mapping = rig::map_points(skel, aliases)?;
+    let j = |p: Point| mapping.joint(p);
     let mut pos = Vec::new();
     world_positions(skel, None, &mut pos);
     let stand = |pos: &[Vec3]| {
@@ -385,7 +365,7 @@ pub fn map_rig(motion: &Motion) -> Result<RigMap, PoseError> {
         });
     }
     Ok(RigMap {
-        joints,
+        mapping,
         up_to_y: Quat::from_rotation_arc(up, Vec3::Y),
         up,
         body_length,
@@ -396,12 +376,17 @@ pub fn map_rig(motion: &Motion) -> Result<RigMap, PoseError> {
 /// frame's [`POSTURE_DIM`] point coordinates ([`posture_of`]) followed by the pelvis' travel
 /// velocity times [`TRAVEL_WEIGHT`] ([`travel_of`]), from one forward-kinematics pass.
 pub fn posture_vectors(motion: &Motion) -> Result<Vec<f32>, PoseError> {
+    posture_vectors_with(motion, &Aliases::none())
+}
+
+/// [`posture_vectors`] with a studio's joint-name `aliases`.
+pub fn posture_vectors_with(motion: &Motion, aliases: &Aliases) -> Result<Vec<f32>, PoseError> {
     if motion.frames > MAX_FRAMES {
         return Err(PoseError::TooLong {
             frames: motion.frames,
         });
     }
-    let rig = map_rig(motion)?;
+    let rig = map_rig_with(motion, aliases)?;
     if let Some(i) = motion.data.iter().position(|v| !v.is_finite()) {
         return Err(PoseError::NotFinite {
             frame: i / motion.skeleton.channels.max(1),
@@ -419,12 +404,13 @@ pub fn posture_vectors(motion: &Motion) -> Result<Vec<f32>, PoseError> {
         .zip(heading.par_chunks_mut(CHUNK))
         .enumerate()
         .for_each(|(chunk, ((rows, roots), heads))| {
-            let mut pos = Vec::new();
+            let (mut pos, mut rot) = (Vec::new(), Vec::new());
             for (k, row) in rows.chunks_exact_mut(DIM).enumerate() {
                 let f = chunk * CHUNK + k;
-                world_positions(&motion.skeleton, Some(motion.frame(f)), &mut pos);
-                heads[k] = posture_of(&rig, &pos, &mut row[..POSTURE_DIM]);
-                roots[k] = rig.up_to_y * pos[rig.joints[0]];
+                world_transforms(&motion.skeleton, Some(motion.frame(f)), &mut pos, &mut rot);
+                let points = rig.mapping.positions(&pos, &rot);
+                heads[k] = posture_of(&rig, &points, &mut row[..POSTURE_DIM]);
+                roots[k] = rig.up_to_y * points[0];
             }
         });
     // Points first: a frame whose posture overflowed is named as such, not as the travel
@@ -483,11 +469,11 @@ pub fn travel_of(root: &[Vec3], heading: &[Quat], f: usize, dt: f32, body_length
     heading[f] * world
 }
 
-/// Writes the point coordinates of one frame's world joint positions into `row`
-/// ([`POSTURE_DIM`] floats) and returns the rotation about +Y that turns the body to face
-/// the canonical way (its heading).
-pub fn posture_of(rig: &RigMap, pos: &[Vec3], row: &mut [f32]) -> Quat {
-    let p = |pt: Point| rig.up_to_y * (pos[rig.joints[pt.index()]] - pos[rig.joints[0]]);
+/// Writes the point coordinates of one frame's world canonical points (`points`, in
+/// [`POINTS`] order, [`Mapping::positions`]) into `row` ([`POSTURE_DIM`] floats) and returns
+/// the rotation about +Y that turns the body to face the canonical way (its heading).
+pub fn posture_of(rig: &RigMap, points: &[Vec3; POINTS.len()], row: &mut [f32]) -> Quat {
+    let p = |pt: Point| rig.up_to_y * (points[pt.index()] - points[0]);
     let mut lr = p(Point::LeftHip) - p(Point::RightHip);
     if lr.x.hypot(lr.z) < 1e-3 * rig.body_length {
         // Hips straight above each other (lying on the side): the shoulders tell the heading.
@@ -572,37 +558,21 @@ mod tests {
     }
 
     #[test]
-    fn unmapped_rig_names_the_missing_points() {
+    fn unmapped_rig_names_the_missing_points_and_the_joints() {
         let m = bvh::parse(TINY.as_bytes()).unwrap();
         let e = map_rig(&m).unwrap_err();
-        let PoseError::Unmapped { missing } = &e else {
+        let PoseError::Unmapped(RigError { missing, joints }) = &e else {
             panic!("{e}")
         };
         assert!(missing.contains(&"left elbow") && missing.contains(&"head"));
+        // Only essential points are required: chest, spine, neck and toes are derived.
         assert!(!missing.contains(&"pelvis") && !missing.contains(&"chest"));
-        assert!(e.to_string().contains("left knee"));
-    }
-
-    #[test]
-    fn aliases_cover_the_common_naming_schemes() {
-        for (name, want) in [
-            ("UpperArm_L", Point::LeftShoulder),
-            ("LeftArm", Point::LeftShoulder),
-            ("mixamorig:LeftArm", Point::LeftShoulder),
-            ("upperarm_r", Point::RightShoulder),
-            ("LeftUpLeg", Point::LeftHip),
-            ("LeftHip", Point::LeftHip),
-            ("thigh_l", Point::LeftHip),
-            ("Toes_R", Point::RightToe),
-            ("mixamorig:RightToeBase", Point::RightToe),
-        ] {
-            let n = normalise(name);
-            let (bases, side) = want.aliases();
-            assert!(
-                bases.iter().any(|b| candidates(b, side).contains(&n)),
-                "{name}"
-            );
-        }
+        assert_eq!(joints, &["Hips", "Chest"]);
+        let text = e.to_string();
+        assert!(
+            text.contains("left knee") && text.contains("joints seen: Hips, Chest"),
+            "{text}"
+        );
     }
 }
 

@@ -30,39 +30,86 @@ pub enum Rig {
     Mixamo,
     /// Unreal-mannequin names, Z up, dummy `root`, XYZ rotation order, 60 fps.
     ZUp,
+    /// Hips → Spine → Head with the arms hanging off Spine: no chest, no neck (CMU
+    /// dialect, 120 fps).
+    ShortSpine,
+    /// Unreal 5 style: five spine joints and two neck joints (Mixamo dialect, 30 fps).
+    LongSpine,
+    /// CMU without toes: the legs end at the foot, its `End Site` at the toe tip.
+    NoToes,
+    /// Mixamo with five fingers on each hand, twist bones and a prop in the right hand.
+    Fingers,
+    /// A dummy `Reference` root above the hips, which carry their own position channels
+    /// (CMU dialect).
+    DummyRoot,
+    /// MotionBuilder's `Character1_` prefix on every joint (CMU dialect).
+    Prefixed,
+    /// Names that say nothing (`Bone_00`…): mapped by the hierarchy's shape (CMU dialect).
+    Meaningless,
 }
 
 impl Rig {
     /// Frames per second of the rig's takes.
     pub fn fps(&self) -> f32 {
-        match self {
+        match self.dialect() {
             Rig::Bandai | Rig::Mixamo => 30.0,
-            Rig::Cmu => 120.0,
             Rig::ZUp => 60.0,
+            _ => 120.0,
         }
     }
 
-    /// Every rig.
+    /// The four dialects of the demo archive and most tests.
     pub fn all() -> [Rig; 4] {
         [Rig::Bandai, Rig::Cmu, Rig::Mixamo, Rig::ZUp]
     }
 
-    /// A short lower-case name (`bandai`, `cmu`, `mixamo`, `zup`).
+    /// The rig families of issue 12, each written in one of the four dialects.
+    pub fn families() -> [Rig; 7] {
+        [
+            Rig::ShortSpine,
+            Rig::LongSpine,
+            Rig::NoToes,
+            Rig::Fingers,
+            Rig::DummyRoot,
+            Rig::Prefixed,
+            Rig::Meaningless,
+        ]
+    }
+
+    /// The dialect (channels, rotation order, numbers, frame rate) a rig is written in.
+    pub fn dialect(&self) -> Rig {
+        match self {
+            Rig::LongSpine | Rig::Fingers => Rig::Mixamo,
+            Rig::ShortSpine | Rig::NoToes | Rig::DummyRoot | Rig::Prefixed | Rig::Meaningless => {
+                Rig::Cmu
+            }
+            r => *r,
+        }
+    }
+
+    /// A short lower-case name (`bandai`, `cmu`, `mixamo`, `zup`, `short-spine`, …).
     pub fn name(&self) -> &'static str {
         match self {
             Rig::Bandai => "bandai",
             Rig::Cmu => "cmu",
             Rig::Mixamo => "mixamo",
             Rig::ZUp => "zup",
+            Rig::ShortSpine => "short-spine",
+            Rig::LongSpine => "long-spine",
+            Rig::NoToes => "no-toes",
+            Rig::Fingers => "fingers",
+            Rig::DummyRoot => "dummy-root",
+            Rig::Prefixed => "prefixed",
+            Rig::Meaningless => "meaningless",
         }
     }
 
     /// The joint names in hierarchy (and channel) order.
-    pub fn joint_names(&self) -> Vec<&'static str> {
+    pub fn joint_names(&self) -> Vec<String> {
         RigDef::new(*self, 1.0)
             .joints
             .iter()
-            .map(|j| j.name)
+            .map(|j| j.name.clone())
             .collect()
     }
 }
@@ -917,6 +964,8 @@ fn for_each_frame(spec: &TakeSpec, mut f: impl FnMut(usize, &Frame)) {
 // ---------------------------------------------------------------------------------------
 // The rigs.
 
+mod families;
+
 /// How numbers are printed.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Num {
@@ -1008,7 +1057,7 @@ fn trim_zeros(s: &str) -> &str {
 /// A rig joint: which canonical segment it follows and where it sits in the rest pose.
 #[derive(Debug, Clone)]
 struct RigJoint {
-    name: &'static str,
+    name: String,
     parent: Option<usize>,
     children: Vec<usize>,
     /// Canonical joint whose world rotation this joint carries; `None` for a dummy root
@@ -1047,7 +1096,7 @@ struct RigDef {
 struct Table(Vec<RigJoint>);
 
 impl Table {
-    fn add(&mut self, name: &'static str, parent: &str, follows: Option<usize>, at: Vec3) {
+    fn add(&mut self, name: &str, parent: &str, follows: Option<usize>, at: Vec3) {
         let parent = (!parent.is_empty()).then(|| {
             self.0
                 .iter()
@@ -1059,7 +1108,7 @@ impl Table {
             self.0[p].children.push(n);
         }
         self.0.push(RigJoint {
-            name,
+            name: name.to_string(),
             parent,
             children: Vec::new(),
             follows,
@@ -1073,12 +1122,12 @@ impl Table {
     }
 
     /// A joint sitting on canonical point `c` and following it.
-    fn at(&mut self, name: &'static str, parent: &str, c: usize) {
+    fn at(&mut self, name: &str, parent: &str, c: usize) {
         self.add(name, parent, Some(c), rest(c));
     }
 
     /// A joint on the segment `c` (following `c`) at a fraction of the way to point `d`.
-    fn between(&mut self, name: &'static str, parent: &str, c: usize, d: usize, s: f32) {
+    fn between(&mut self, name: &str, parent: &str, c: usize, d: usize, s: f32) {
         self.add(name, parent, Some(c), rest(c).lerp(rest(d), s));
     }
 
@@ -1312,8 +1361,12 @@ impl RigDef {
             Rig::Cmu => cmu(&mut t),
             Rig::Mixamo => mixamo(&mut t),
             Rig::ZUp => zup(&mut t),
+            family => families::table(family, &mut t),
         }
         let mut joints = t.0;
+        // Everything below is the dialect's.
+        let family = rig;
+        let rig = rig.dialect();
         let up = if rig == Rig::ZUp {
             rx(90.0)
         } else {
@@ -1326,8 +1379,11 @@ impl RigDef {
             j.six = match rig {
                 Rig::Bandai => true,
                 Rig::ZUp => j.parent.is_none() || j.name == "pelvis",
-                Rig::Cmu | Rig::Mixamo => j.parent.is_none(),
+                _ => j.parent.is_none(),
             };
+        }
+        if family == Rig::DummyRoot {
+            joints[1].six = true;
         }
         // Rest frames C_j.
         for i in 0..joints.len() {
@@ -1352,7 +1408,7 @@ impl RigDef {
                     Quat::from_rotation_arc(axis, dir) * rx(roll)
                 }
                 Rig::ZUp => up.inverse(),
-                Rig::Cmu | Rig::Mixamo => Quat::IDENTITY,
+                _ => Quat::IDENTITY,
             };
         }
         // Offsets in the parent's rest frame, in file units.
@@ -1384,9 +1440,9 @@ impl RigDef {
         }
         let num = match rig {
             Rig::Bandai => Num::G6,
-            Rig::Cmu => Num::Fixed(5),
             Rig::Mixamo => Num::Fixed(6),
             Rig::ZUp => Num::Round4,
+            _ => Num::Fixed(5),
         };
         let mut writer = NumWriter::new(num);
         let constant_positions = joints
@@ -1407,8 +1463,8 @@ impl RigDef {
             .collect();
         let (order, rotations) = match rig {
             Rig::Bandai | Rig::Mixamo => (EulerRot::ZXY, "Zrotation Xrotation Yrotation"),
-            Rig::Cmu => (EulerRot::ZYX, "Zrotation Yrotation Xrotation"),
             Rig::ZUp => (EulerRot::XYZ, "Xrotation Yrotation Zrotation"),
+            _ => (EulerRot::ZYX, "Zrotation Yrotation Xrotation"),
         };
         RigDef {
             joints,
@@ -1419,9 +1475,9 @@ impl RigDef {
             rotations,
             num,
             indent: match rig {
-                Rig::Cmu => "\t",
                 Rig::ZUp => "    ",
                 Rig::Bandai | Rig::Mixamo => "  ",
+                _ => "\t",
             },
             newline: if rig == Rig::Mixamo { "\r\n" } else { "\n" },
             trailing_space: rig == Rig::Bandai,
@@ -2042,7 +2098,7 @@ mod tests {
                 Quat::IDENTITY
             };
             let vectors = pose::posture_vectors(&m).unwrap();
-            let mut pos = Vec::new();
+            let (mut pos, mut rot) = (Vec::new(), Vec::new());
             let mut frames = Vec::new();
             // Every 30 fps instant, then the last frame.
             let picked: Vec<usize> = (0..m.frames)
@@ -2053,8 +2109,13 @@ mod tests {
                 .chain([m.frames - 1])
                 .collect();
             for &f in &picked {
-                pose::world_positions(&m.skeleton, Some(m.frame(f)), &mut pos);
-                let pts: Vec<Vec3> = map.joints.iter().map(|&j| undo * pos[j]).collect();
+                pose::world_transforms(&m.skeleton, Some(m.frame(f)), &mut pos, &mut rot);
+                let pts: Vec<Vec3> = map
+                    .mapping
+                    .positions(&pos, &rot)
+                    .iter()
+                    .map(|&p| undo * p)
+                    .collect();
                 let row = vectors[f * pose::DIM..(f + 1) * pose::DIM].to_vec();
                 frames.push((pts, row));
             }

@@ -92,7 +92,14 @@ pub fn search_json(reply: &SearchReply) -> Value {
     let segments: Vec<Value> = reply
         .segments
         .iter()
-        .map(|s| json!({ "file": s.file, "start": s.start, "end": s.end }))
+        .map(|s| {
+            let mut v = json!({ "file": s.file, "start": s.start, "end": s.end });
+            // Only a `mirror` search's segments found through the mirrored keys say so.
+            if s.mirrored {
+                v["mirrored"] = json!(true);
+            }
+            v
+        })
         .collect();
     let expanded: Vec<Value> = reply.expanded.iter().map(|set| json!(set.nodes)).collect();
     json!({

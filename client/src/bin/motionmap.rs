@@ -88,6 +88,16 @@ enum Command {
     Trajectory(TrajectoryArgs),
     /// Print index events as they happen, one line each, until interrupted
     Watch,
+    /// Read a take here, without a daemon: frames, frame time and where each canonical
+    /// point comes from (the joint, or how it was derived)
+    Inspect(InspectArgs),
+}
+
+#[derive(Debug, Args)]
+struct InspectArgs {
+    /// The take (a path on this machine)
+    #[arg(value_name = "FILE")]
+    file: PathBuf,
 }
 
 #[derive(Debug, Args)]
@@ -169,6 +179,9 @@ struct SearchArgs {
     /// The map generation the key ids belong to (default: the current one)
     #[arg(long, value_name = "G", allow_negative_numbers = true, value_parser = generation_number)]
     generation: Option<u64>,
+    /// Also find the left-right mirrored motion (segments found only so are marked)
+    #[arg(long)]
+    mirror: bool,
 }
 
 #[derive(Debug, Args)]
@@ -413,7 +426,21 @@ async fn save_png(json: bool, path: &Path, png: &[u8]) -> anyhow::Result<()> {
     )
 }
 
+/// `inspect`: the engine in-process, no connection.
+fn inspect(json: bool, args: &InspectArgs) -> anyhow::Result<()> {
+    let aliases = motionmap_engine::rig::Aliases::none();
+    let found = motionmap_client::inspect::inspect(&args.file, &aliases).map_err(|e| anyhow!(e))?;
+    emit_either(
+        json,
+        || motionmap_client::inspect::inspect_json(&found),
+        || motionmap_client::inspect::inspect_text(&found),
+    )
+}
+
 async fn run(cli: Cli) -> anyhow::Result<()> {
+    if let Command::Inspect(args) = &cli.command {
+        return inspect(cli.json, args);
+    }
     // Local checks first: no connection for a command that cannot succeed.
     match &cli.command {
         Command::Export(a) => check_output(&a.output)?,
@@ -475,6 +502,7 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
                 threshold: args.threshold,
                 max_frames: args.max_frames.unwrap_or(0),
                 limit: args.limit.unwrap_or(0),
+                mirror: args.mirror,
             };
             let reply = client.search(request).await?;
             emit_either(
@@ -523,6 +551,7 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
                 .await?;
             save_png(json, &args.output, &png).await
         }
+        Command::Inspect(args) => inspect(json, &args),
         Command::Watch => {
             let mut events = client.watch_events().await?;
             while let Some(event) = events.message().await? {

@@ -4,6 +4,7 @@
 
 use super::Archive;
 use crate::store::{FileRecord, FileState};
+use motionmap_engine::rig::Aliases;
 use motionmap_engine::{bvh, pose};
 use std::path::{Component, Path};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
@@ -89,12 +90,12 @@ pub fn same_stat(abs: &Path, size: u64, mtime: i64) -> bool {
     std::fs::metadata(abs).is_ok_and(|m| (m.len(), mtime_ns(&m)) == (size, mtime))
 }
 
-/// Parses a take and computes its posture vectors.
-pub fn parse_take(rel: &str, bytes: &[u8]) -> Parsed {
+/// Parses a take and computes its posture vectors (rigs mapped with `aliases`).
+pub fn parse_take(rel: &str, bytes: &[u8], aliases: &Aliases) -> Parsed {
     bvh::parse(bytes)
         .map_err(|e| e.in_file(rel).to_string())
         .and_then(|m| {
-            pose::posture_vectors(&m)
+            pose::posture_vectors_with(&m, aliases)
                 .map(|v| (m.frames, m.frame_time, v))
                 .map_err(|e| format!("{rel}: {e}"))
         })
@@ -171,9 +172,14 @@ impl Archive {
         };
         let (size, mtime) = (meta.len(), mtime_ns(&meta));
         let known = self.serving().files.get(rel).cloned();
+        // With studio aliases, a take that failed is tried again: the aliases may be what
+        // it lacked.
+        let retry = !self.aliases.is_empty();
+        let settled =
+            |k: &FileRecord| settled_record(k, size) && !(retry && k.state == FileState::Failed);
         if known
             .as_ref()
-            .is_some_and(|k| settled_record(k, size) && k.mtime_ns == mtime)
+            .is_some_and(|k| settled(k) && k.mtime_ns == mtime)
         {
             return Look::Unchanged;
         }
@@ -186,14 +192,12 @@ impl Archive {
         }
         let hash = content_hash(&bytes);
         // A take only touched (the indexed content) is not parsed again.
-        let touched = known
-            .as_ref()
-            .is_some_and(|k| settled_record(k, size) && k.hash == hash);
+        let touched = known.as_ref().is_some_and(|k| settled(k) && k.hash == hash);
         Look::Read(Prepared {
             size,
             mtime,
             hash,
-            parsed: (!touched).then(|| parse_take(rel, &bytes)),
+            parsed: (!touched).then(|| parse_take(rel, &bytes, &self.aliases)),
         })
     }
 }

@@ -21,6 +21,8 @@ use crate::error::{Error, Result};
 use crate::request::{Export, Page, Search};
 use crate::store::{FileRecord, FileState, GenerationRecord, Store};
 use motionmap_engine::index::{self, Index};
+use motionmap_engine::mirror;
+use motionmap_engine::rig::Aliases;
 use motionmap_engine::samples::{SampleSet, Source};
 use motionmap_engine::som::{self, Trainer};
 use motionmap_engine::{bvh, pose};
@@ -94,6 +96,9 @@ pub struct Found {
     pub files: usize,
     pub total: usize,
     pub segments: Vec<(String, u32, u32)>,
+    /// For each of `segments` in a mirror search: found only through the mirrored keys
+    /// (empty for a plain search).
+    pub mirrored: Vec<bool>,
     pub expanded: Vec<Vec<u32>>,
 }
 
@@ -135,6 +140,8 @@ pub struct Archive {
     writer: Mutex<Writer>,
     training: Mutex<Option<Progress>>,
     defaults: TrainDefaults,
+    /// The studio's joint names for canonical points (`[aliases]` in the config).
+    aliases: Aliases,
     events: broadcast::Sender<Event>,
     stop: AtomicBool,
 }
@@ -146,6 +153,17 @@ impl Archive {
         store: Store,
         ignore: Vec<PathBuf>,
         defaults: TrainDefaults,
+    ) -> Result<Arc<Archive>> {
+        Archive::open_with_aliases(root, store, ignore, defaults, Aliases::none())
+    }
+
+    /// [`Archive::open`] with the studio's joint-name `aliases` for mapping rigs.
+    pub fn open_with_aliases(
+        root: &Path,
+        store: Store,
+        ignore: Vec<PathBuf>,
+        defaults: TrainDefaults,
+        aliases: Aliases,
     ) -> Result<Arc<Archive>> {
         let root = root
             .canonicalize()
@@ -185,6 +203,7 @@ impl Archive {
             }),
             training: Mutex::new(None),
             defaults,
+            aliases,
             events,
             stop: AtomicBool::new(false),
         }))
@@ -331,7 +350,13 @@ impl Archive {
     pub fn search(&self, search: &Search) -> Result<Found> {
         let s = self.serving();
         let g = s.generation_checked(search.generation)?;
-        let r = index::search(&g.index, g.map(), &search.query)?;
+        let (r, mut mirrored) = if search.mirror {
+            let m = mirror::search_mirrored(&g.index, g.map(), &search.query)?;
+            (m.result, m.mirrored)
+        } else {
+            (index::search(&g.index, g.map(), &search.query)?, Vec::new())
+        };
+        mirrored.truncate(search.limit);
         let segments = r
             .segments
             .iter()
@@ -346,6 +371,7 @@ impl Archive {
             files: r.files,
             total: r.segments.len(),
             segments,
+            mirrored,
             expanded: r.expanded,
         })
     }

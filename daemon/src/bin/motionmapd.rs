@@ -82,11 +82,13 @@ fn open_archive(cfg: &Config, db_path: &Path) -> anyhow::Result<Arc<Archive>> {
         target_samples: cfg.target_samples,
         seed: cfg.seed.unwrap_or(0),
     };
-    Ok(Archive::open(
+    let aliases = cfg.rig_aliases().map_err(|e| anyhow::anyhow!(e))?;
+    Ok(Archive::open_with_aliases(
         &dir,
         store,
         vec![db_path.to_path_buf()],
         defaults,
+        aliases,
     )?)
 }
 

@@ -122,7 +122,13 @@ pub fn found(f: Found) -> pb::SearchReply {
         segments: f
             .segments
             .into_iter()
-            .map(|(file, start, end)| pb::Segment { file, start, end })
+            .enumerate()
+            .map(|(i, (file, start, end))| pb::Segment {
+                file,
+                start,
+                end,
+                mirrored: f.mirrored.get(i).copied().unwrap_or(false),
+            })
             .collect(),
         expanded: f
             .expanded

@@ -87,6 +87,10 @@ impl TryFrom<&pb::SearchRequest> for Search {
             r.max_frames,
             r.limit,
         )
+        .map(|s| Search {
+            mirror: r.mirror,
+            ..s
+        })
     }
 }
 

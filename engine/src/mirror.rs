@@ -1,0 +1,101 @@
+//! Left-right mirrored search: a right punch finds the left one. Each key's model vector is
+//! mirrored (left and right points swapped, the lateral axis negated, the travel velocity's
+//! lateral part negated), mapped to its nearest node and searched as well.
+
+use crate::index::{self, Index, Query, SearchError, SearchResult};
+use crate::map::Map;
+use crate::pose::{DIM, POINTS, POSTURE_DIM};
+
+/// The left-right mirror image of a posture vector ([`DIM`] floats). In the posture frame
+/// +X is the hips' left-right axis, so mirroring swaps each sided point with its twin and
+/// negates X; the travel velocity's X is negated too. Vectors of another length (a map of
+/// other features) come back unchanged.
+pub fn mirror_vector(v: &[f32]) -> Vec<f32> {
+    if v.len() != DIM {
+        return v.to_vec();
+    }
+    let mut out = v.to_vec();
+    for (k, p) in POINTS[1..].iter().enumerate() {
+        let src = p.mirrored().index() - 1;
+        out[3 * k] = -v[3 * src];
+        out[3 * k + 1] = v[3 * src + 1];
+        out[3 * k + 2] = v[3 * src + 2];
+    }
+    out[POSTURE_DIM] = -v[POSTURE_DIM];
+    out
+}
+
+/// The node whose model vector is nearest the mirror image of `node`'s.
+pub fn mirror_node(map: &Map, node: u32) -> u32 {
+    let target = mirror_vector(map.node(node as usize));
+    (0..map.len())
+        .min_by(|&a, &b| {
+            crate::map::distance(map.node(a), &target)
+                .total_cmp(&crate::map::distance(map.node(b), &target))
+        })
+        .unwrap_or(node as usize) as u32
+}
+
+/// A search that also looked for the mirrored motion.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MirroredResult {
+    /// Segments of both searches, sorted by `(file, start, end)`; `files` counts both.
+    pub result: SearchResult,
+    /// For each segment: found only through the mirrored keys.
+    pub mirrored: Vec<bool>,
+    /// The mirrored key nodes, in key order.
+    pub keys: Vec<u32>,
+}
+
+/// [`index::search`] of `query` and of its mirrored keys (same threshold and span limit);
+/// a segment both find counts once, as not mirrored.
+pub fn search_mirrored(
+    index: &Index,
+    map: &Map,
+    query: &Query,
+) -> Result<MirroredResult, SearchError> {
+    let plain = index::search(index, map, query)?;
+    let keys: Vec<u32> = query.keys().iter().map(|&k| mirror_node(map, k)).collect();
+    let twin = Query::new(keys.clone(), query.threshold(), query.max_frames())?;
+    let other = index::search(index, map, &twin)?;
+    let mut all: Vec<(index::Segment, bool)> = plain
+        .segments
+        .iter()
+        .map(|s| (*s, false))
+        .chain(other.segments.iter().map(|s| (*s, true)))
+        .collect();
+    all.sort_by_key(|(s, m)| (s.file, s.start, s.end, *m));
+    all.dedup_by(|b, a| a.0 == b.0);
+    let mut files: Vec<_> = all.iter().map(|(s, _)| s.file).collect();
+    files.dedup();
+    let (segments, mirrored) = all.into_iter().unzip();
+    Ok(MirroredResult {
+        result: SearchResult {
+            segments,
+            files: files.len(),
+            expanded: plain.expanded,
+        },
+        mirrored,
+        keys,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pose::Point;
+
+    #[test]
+    fn mirroring_twice_is_the_identity_and_swaps_sides() {
+        let v: Vec<f32> = (0..DIM).map(|i| i as f32 * 0.1 - 2.0).collect();
+        let m = mirror_vector(&v);
+        assert_eq!(mirror_vector(&m), v);
+        let at = |v: &[f32], p: Point, c: usize| v[3 * (p.index() - 1) + c];
+        assert_eq!(at(&m, Point::LeftWrist, 0), -at(&v, Point::RightWrist, 0));
+        assert_eq!(at(&m, Point::LeftWrist, 1), at(&v, Point::RightWrist, 1));
+        assert_eq!(at(&m, Point::Head, 0), -at(&v, Point::Head, 0));
+        assert_eq!(at(&m, Point::Head, 2), at(&v, Point::Head, 2));
+        assert_eq!(m[POSTURE_DIM], -v[POSTURE_DIM]);
+        assert_eq!(m[POSTURE_DIM + 2], v[POSTURE_DIM + 2]);
+    }
+}

@@ -10,11 +10,13 @@
 mod disk;
 mod pictures;
 mod retrain;
+mod root;
 mod state;
 mod sync;
 
 pub use disk::{WRITE_GRACE, content_hash};
 pub use retrain::Progress;
+pub use root::{DEFAULT_EMPTY_GRACE, ROOT_CHECK, RootCheck};
 pub use state::{Generation, Serving};
 
 use crate::error::{Error, Result};
@@ -75,6 +77,10 @@ pub struct Status {
     pub grid: (usize, usize),
     pub staleness: u64,
     pub training: Option<Progress>,
+    /// Why the archive folder is unavailable (`None`: it is there).
+    pub archive_error: Option<String>,
+    /// The last failed write to the index database, while it has not succeeded since.
+    pub store_error: Option<String>,
 }
 
 /// Outcome of looking at one file.
@@ -144,6 +150,9 @@ pub struct Archive {
     aliases: Aliases,
     events: broadcast::Sender<Event>,
     stop: AtomicBool,
+    /// Parses of recently seen contents, for copies.
+    contents: Mutex<disk::ContentCache>,
+    root_state: Mutex<root::RootState>,
 }
 
 impl Archive {
@@ -206,6 +215,8 @@ impl Archive {
             aliases,
             events,
             stop: AtomicBool::new(false),
+            contents: Mutex::default(),
+            root_state: Mutex::new(root::RootState::default()),
         }))
     }
 
@@ -285,6 +296,8 @@ impl Archive {
         st.staleness = w.staleness;
         drop(w);
         st.training = self.training.lock().ok().and_then(|t| t.clone());
+        st.archive_error = self.root_error();
+        st.store_error = self.store.last_error();
         st
     }
 
@@ -491,6 +504,35 @@ mod tests {
             archive.sync(&["a.bvh".to_string()]).unwrap(),
             vec![("a.bvh".to_string(), Outcome::Unchanged)]
         );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// Copies of a take share one cache entry and get the same vectors (two copies looked at
+    /// in the same parallel batch may both be parsed; later ones come from the cache).
+    #[test]
+    fn copies_of_a_take_are_parsed_once_and_indexed_alike() {
+        let dir = temp_archive("copies");
+        for rel in ["a/walk.bvh", "b/walk.bvh"] {
+            std::fs::create_dir_all(dir.join(rel).parent().unwrap()).unwrap();
+            std::fs::write(dir.join(rel), take_text(50)).unwrap();
+        }
+        std::fs::write(dir.join("other.bvh"), take_text(60)).unwrap();
+        let archive = Archive::open(
+            &dir,
+            Store::in_memory().unwrap(),
+            Vec::new(),
+            TrainDefaults::default(),
+        )
+        .unwrap();
+        let out = archive.reconcile().unwrap();
+        assert!(out.iter().all(|(_, o)| *o == Outcome::Indexed), "{out:?}");
+        assert_eq!(archive.contents.lock().unwrap().len(), 2, "two contents");
+        let a = archive.vectors("a/walk.bvh").unwrap();
+        assert_eq!(a.len(), 50 * pose::DIM);
+        assert_eq!(a, archive.vectors("b/walk.bvh").unwrap());
+        assert_ne!(a.len(), archive.vectors("other.bvh").unwrap().len());
+        let d = archive.serving().distinct_indexed();
+        assert_eq!((d.firsts.len(), d.frames, d.all.len()), (2, 110, 3));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -83,13 +83,16 @@ fn open_archive(cfg: &Config, db_path: &Path) -> anyhow::Result<Arc<Archive>> {
         seed: cfg.seed.unwrap_or(0),
     };
     let aliases = cfg.rig_aliases().map_err(|e| anyhow::anyhow!(e))?;
-    Ok(Archive::open_with_aliases(
+    let pid_file = motionmap_daemon::store::pid_file(db_path);
+    let archive = Archive::open_with_aliases(
         &dir,
         store,
-        vec![db_path.to_path_buf()],
+        vec![db_path.to_path_buf(), pid_file],
         defaults,
         aliases,
-    )?)
+    )?;
+    archive.set_empty_grace(cfg.empty_grace());
+    Ok(archive)
 }
 
 async fn run() -> anyhow::Result<()> {

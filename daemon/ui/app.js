@@ -540,6 +540,7 @@ async function runSearch() {
       generation: state.generation,
       offset: state.resultsOffset,
       limit: RESULTS_PAGE,
+      mirror: $('mirror').checked || undefined,
     });
     if (seq !== state.searchSeq) return;
     state.search = r;
@@ -600,6 +601,7 @@ function renderResults() {
     const li = document.createElement('li');
     li.className = 'result';
     Object.assign(li.dataset, { file: seg.file, start: seg.start, end: seg.end });
+    if (seg.mirrored) li.dataset.mirrored = 'true';
     const canvas = document.createElement('canvas');
     canvas.className = 'anim';
     canvas.width = 96;
@@ -615,7 +617,8 @@ function renderResults() {
     name.addEventListener('click', () => showTrajectory(seg.file, [seg.start, seg.end]));
     const frames = document.createElement('div');
     frames.className = 'frames';
-    frames.textContent = `frames ${seg.start}–${seg.end} · ${fmt(seg.end - seg.start + 1)} frames`;
+    frames.textContent = `frames ${seg.start}–${seg.end} · ${fmt(seg.end - seg.start + 1)} frames`
+      + (seg.mirrored ? ' · mirrored' : '');
     const link = document.createElement('a');
     link.className = 'bvh';
     link.href = exportUrl(seg);
@@ -1120,6 +1123,10 @@ function wire() {
     state.steps = 0;
     state.threshold = 0;
     renderThreshold();
+    state.resultsOffset = 0;
+    runSearch();
+  });
+  $('mirror').addEventListener('change', () => {
     state.resultsOffset = 0;
     runSearch();
   });

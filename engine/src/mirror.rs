@@ -98,4 +98,50 @@ mod tests {
         assert_eq!(m[POSTURE_DIM], -v[POSTURE_DIM]);
         assert_eq!(m[POSTURE_DIM + 2], v[POSTURE_DIM + 2]);
     }
+
+    #[test]
+    fn a_mirrored_take_has_the_mirrored_vectors() {
+        use crate::synth::{self, Action, Clip, Rig, TakeSpec};
+        use crate::{bvh, pose};
+        for rig in Rig::all() {
+            let spec = TakeSpec {
+                yaw_degrees: 30.0,
+                seed: 3,
+                ..TakeSpec::new(
+                    rig,
+                    [Action::Wave, Action::Walk, Action::Kick]
+                        .map(|action| Clip { action, frames: 40 })
+                        .to_vec(),
+                )
+            };
+            let vectors = |spec: &TakeSpec| {
+                let m = bvh::parse(synth::take(spec).as_bytes()).unwrap();
+                pose::posture_vectors(&m).unwrap()
+            };
+            let plain = vectors(&spec);
+            let twin = vectors(&TakeSpec {
+                mirror: true,
+                ..spec.clone()
+            });
+            let (mut worst, mut apart) = (0.0f32, 0.0f32);
+            for (a, b) in plain.chunks_exact(DIM).zip(twin.chunks_exact(DIM)) {
+                let m = mirror_vector(a);
+                let d = |x: &[f32], y: &[f32]| {
+                    x.iter()
+                        .zip(y)
+                        .map(|(p, q)| (p - q).powi(2))
+                        .sum::<f32>()
+                        .sqrt()
+                };
+                worst = worst.max(d(&m, b));
+                apart = apart.max(d(a, b));
+            }
+            assert!(
+                worst < 2e-3,
+                "{rig:?}: mirrored take {worst} from the mirrored vectors"
+            );
+            // The wave and the kick are one-sided: the twin differs from the take itself.
+            assert!(apart > 0.3, "{rig:?}: {apart}");
+        }
+    }
 }

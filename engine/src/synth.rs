@@ -179,6 +179,9 @@ pub struct TakeSpec {
     pub scale: f32,
     /// Seeds the small noise (≤ 1° per joint), the cycle phases and the start position.
     pub seed: u64,
+    /// The left-right mirror image of the motion (a wave of the right arm becomes one of
+    /// the left), for mirrored search.
+    pub mirror: bool,
 }
 
 impl TakeSpec {
@@ -190,6 +193,7 @@ impl TakeSpec {
             yaw_degrees: 0.0,
             scale: 1.0,
             seed: 0,
+            mirror: false,
         }
     }
 
@@ -280,6 +284,7 @@ pub fn archive_specs(files: usize, frames_per_file: usize, seed: u64) -> Vec<(Pa
                 yaw_degrees,
                 scale,
                 seed: rng.next_u64(),
+                mirror: false,
             };
             let path = PathBuf::from(rig.name()).join(format!("take_{i:03}.bvh"));
             (path, spec)
@@ -576,6 +581,31 @@ struct Frame {
     rot: [Quat; JOINTS],
     /// World position of every canonical point.
     pos: [Vec3; POINTS],
+}
+
+/// The mirror image of a world frame across the X = 0 plane: left and right joints trade
+/// places, positions get −x and rotations are reflected ([`mirror`]).
+fn mirrored(frame: &Frame) -> Frame {
+    let twin = |i: usize| match i {
+        CLAV_L..=WRIST_L => i + (CLAV_R - CLAV_L),
+        CLAV_R..=WRIST_R => i - (CLAV_R - CLAV_L),
+        HIP_L..=TOE_L => i + (HIP_R - HIP_L),
+        HIP_R..=TOE_R => i - (HIP_R - HIP_L),
+        HAND_TIP_L => HAND_TIP_R,
+        HAND_TIP_R => HAND_TIP_L,
+        TOE_TIP_L => TOE_TIP_R,
+        TOE_TIP_R => TOE_TIP_L,
+        i => i,
+    };
+    let mut out = *frame;
+    for i in 0..POINTS {
+        let p = frame.pos[twin(i)];
+        out.pos[i] = Vec3::new(-p.x, p.y, p.z);
+        if i < JOINTS {
+            out.rot[i] = mirror(frame.rot[twin(i)]);
+        }
+    }
+    out
 }
 
 fn forward_kinematics(locals: &[Quat; JOINTS], scale: f32) -> Frame {
@@ -953,6 +983,9 @@ fn for_each_frame(spec: &TakeSpec, mut f: impl FnMut(usize, &Frame)) {
                 + yaw * (Vec3::from_array(body.shift) + noise.shift(t)) * scale;
             for p in &mut frame.pos {
                 *p += root;
+            }
+            if spec.mirror {
+                frame = mirrored(&frame);
             }
             f(frame_index, &frame);
             base += forward * (speed * scale / fps);

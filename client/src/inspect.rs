@@ -1,7 +1,8 @@
 //! `motionmap inspect FILE`: a take read in-process by the engine, no daemon: its frames,
 //! frame time and, for every canonical point, the joint it came from or how it was derived.
 
-use motionmap_engine::bvh::{self, Skeleton};
+use motionmap_engine::bvh::Skeleton;
+use motionmap_engine::take;
 use motionmap_engine::pose::{self, POINTS};
 use motionmap_engine::rig::{Aliases, Mapping};
 use serde_json::{Value, json};
@@ -22,12 +23,17 @@ pub struct Inspection {
     pub body_length: f32,
 }
 
-/// Reads and maps the take at `path` (BVH): the parse error (file and line) or the rig
-/// error (missing essential points and the joints seen), naming the file, on failure.
+/// Reads and maps the take at `path` (any format [`take::parse`] reads; of a file with
+/// several takes, the first): the parse error (file and line) or the rig error (missing
+/// essential points and the joints seen), naming the file, on failure.
 pub fn inspect(path: &Path, aliases: &Aliases) -> Result<Inspection, String> {
     let file = path.display().to_string();
     let bytes = std::fs::read(path).map_err(|e| format!("cannot read {file}: {e}"))?;
-    let motion = bvh::parse(&bytes).map_err(|e| e.in_file(&file).to_string())?;
+    let (file, motion) = take::parse(&file, &bytes)
+        .map_err(|e| e.to_string())?
+        .into_iter()
+        .next()
+        .ok_or_else(|| format!("{file}: no take in the file"))?;
     let rig = pose::map_rig_with(&motion, aliases).map_err(|e| format!("{file}: {e}"))?;
     let up = rig.up;
     let axis = if up.x.abs() > 0.5 {

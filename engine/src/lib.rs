@@ -13,7 +13,10 @@
 pub mod bmu;
 pub mod bvh;
 pub mod cluster;
+#[cfg(feature = "fbx")]
+pub mod fbx;
 pub mod index;
+pub mod levels;
 pub mod map;
 pub mod mirror;
 pub mod pose;
@@ -23,3 +26,4 @@ pub mod samples;
 pub mod som;
 #[cfg(any(test, feature = "synth"))]
 pub mod synth;
+pub mod take;

@@ -2,9 +2,9 @@
 //! frame time and, for every canonical point, the joint it came from or how it was derived.
 
 use motionmap_engine::bvh::Skeleton;
-use motionmap_engine::take;
 use motionmap_engine::pose::{self, POINTS};
 use motionmap_engine::rig::{Aliases, Mapping};
+use motionmap_engine::take;
 use serde_json::{Value, json};
 use std::path::Path;
 

@@ -299,10 +299,10 @@ fn synthetic_archive(frames: usize) -> (PathBuf, Vec<PathBuf>) {
     (dir, paths)
 }
 
-/// The number after `key=` in the last log line containing `line`.
+/// The number after `key=` in the first log line containing `line` (the cold start's, not
+/// the later retrain's).
 fn log_figure(log: &str, line: &str, key: &str) -> Option<f64> {
     log.lines()
-        .rev()
         .find(|l| l.contains(line))?
         .split_whitespace()
         .find_map(|w| w.strip_prefix(&format!("{key}=")))?

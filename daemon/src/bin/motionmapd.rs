@@ -103,8 +103,15 @@ fn open_archive(cfg: &Config, db_path: &Path) -> anyhow::Result<Arc<Archive>> {
         target_samples: cfg.target_samples,
         seed: cfg.seed.unwrap_or(0),
     };
+    let aliases = cfg.rig_aliases().map_err(|e| anyhow::anyhow!(e))?;
     let pid_file = motionmap_daemon::store::pid_file(db_path);
-    let archive = Archive::open(&dir, store, vec![db_path.to_path_buf(), pid_file], defaults)?;
+    let archive = Archive::open_with_aliases(
+        &dir,
+        store,
+        vec![db_path.to_path_buf(), pid_file],
+        defaults,
+        aliases,
+    )?;
     archive.set_empty_grace(cfg.empty_grace());
     archive.set_search_budget(cfg.search_budget.unwrap_or(DEFAULT_SEARCH_BUDGET));
     Ok(archive)

@@ -273,28 +273,32 @@ class FileNodesReply(_message.Message):
     def __init__(self, generation: _Optional[int] = ..., file: _Optional[str] = ..., frames: _Optional[int] = ..., frame_time: _Optional[float] = ..., runs: _Optional[_Iterable[_Union[NodeRun, _Mapping]]] = ...) -> None: ...
 
 class SearchRequest(_message.Message):
-    __slots__ = ("generation", "keys", "threshold", "max_frames", "limit")
+    __slots__ = ("generation", "keys", "threshold", "max_frames", "limit", "mirror")
     GENERATION_FIELD_NUMBER: _ClassVar[int]
     KEYS_FIELD_NUMBER: _ClassVar[int]
     THRESHOLD_FIELD_NUMBER: _ClassVar[int]
     MAX_FRAMES_FIELD_NUMBER: _ClassVar[int]
     LIMIT_FIELD_NUMBER: _ClassVar[int]
+    MIRROR_FIELD_NUMBER: _ClassVar[int]
     generation: int
     keys: _containers.RepeatedScalarFieldContainer[int]
     threshold: float
     max_frames: int
     limit: int
-    def __init__(self, generation: _Optional[int] = ..., keys: _Optional[_Iterable[int]] = ..., threshold: _Optional[float] = ..., max_frames: _Optional[int] = ..., limit: _Optional[int] = ...) -> None: ...
+    mirror: bool
+    def __init__(self, generation: _Optional[int] = ..., keys: _Optional[_Iterable[int]] = ..., threshold: _Optional[float] = ..., max_frames: _Optional[int] = ..., limit: _Optional[int] = ..., mirror: _Optional[bool] = ...) -> None: ...
 
 class Segment(_message.Message):
-    __slots__ = ("file", "start", "end")
+    __slots__ = ("file", "start", "end", "mirrored")
     FILE_FIELD_NUMBER: _ClassVar[int]
     START_FIELD_NUMBER: _ClassVar[int]
     END_FIELD_NUMBER: _ClassVar[int]
+    MIRRORED_FIELD_NUMBER: _ClassVar[int]
     file: str
     start: int
     end: int
-    def __init__(self, file: _Optional[str] = ..., start: _Optional[int] = ..., end: _Optional[int] = ...) -> None: ...
+    mirrored: bool
+    def __init__(self, file: _Optional[str] = ..., start: _Optional[int] = ..., end: _Optional[int] = ..., mirrored: _Optional[bool] = ...) -> None: ...
 
 class NodeSet(_message.Message):
     __slots__ = ("nodes",)

@@ -54,7 +54,7 @@ fn http_get(base: &str, path: &str) -> (String, Vec<u8>) {
 /// paper's clustering last, labels in 0..clusters, icons inside their clusters, every
 /// cluster 4-connected, each level a coarsening of the next.
 fn check_levels(map: &pb::MapReply) {
-    let grid = map.grid.clone().unwrap();
+    let grid = map.grid.unwrap();
     let (nx, ny) = (grid.nx as usize, grid.ny as usize);
     let n = nx * ny;
     let levels = &map.levels;

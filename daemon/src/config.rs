@@ -2,8 +2,10 @@
 //! variables and an optional TOML file (flags and environment win over the file).
 
 use clap::Parser;
+use motionmap_engine::rig::Aliases;
 use motionmap_engine::som::{self, Trainer};
 use serde::{Deserialize, Deserializer};
+use std::collections::BTreeMap;
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 
@@ -54,6 +56,14 @@ pub struct Config {
     /// [default: 60].
     #[arg(long, env = "MOTIONMAP_EMPTY_GRACE_SECS")]
     pub empty_grace_secs: Option<f64>,
+    /// Seconds a web connection may idle, or take to send one request, before it is closed
+    /// [default: 30].
+    #[arg(long, env = "MOTIONMAP_HTTP_TIMEOUT_SECS")]
+    pub http_timeout_secs: Option<f64>,
+    /// Work one search may do, in index runs visited over all its widened keys; a search
+    /// over it is refused with RESOURCE_EXHAUSTED (HTTP 429) [default: 4000000].
+    #[arg(long, env = "MOTIONMAP_SEARCH_BUDGET")]
+    pub search_budget: Option<u64>,
     /// Do not train the first map automatically.
     #[arg(long, env = "MOTIONMAP_NO_AUTO_TRAIN")]
     #[serde(default)]
@@ -76,6 +86,12 @@ pub struct Config {
     #[arg(long, env = "MOTIONMAP_INSECURE")]
     #[serde(default)]
     pub insecure: bool,
+    /// The studio's joint names for canonical points, config file only: `[aliases]` with
+    /// `left_hip = ["Oberschenkel_L"]` (point names as in the README), tried before the
+    /// built-in names.
+    #[arg(skip)]
+    #[serde(default)]
+    pub aliases: BTreeMap<String, Vec<String>>,
 }
 
 /// A bad configuration, naming the file or setting.
@@ -112,14 +128,18 @@ impl Config {
             seed: self.seed.or(file.seed),
             settle_ms: self.settle_ms.or(file.settle_ms),
             empty_grace_secs: self.empty_grace_secs.or(file.empty_grace_secs),
+            http_timeout_secs: self.http_timeout_secs.or(file.http_timeout_secs),
+            search_budget: self.search_budget.or(file.search_budget),
             no_auto_train: self.no_auto_train || file.no_auto_train,
             log: self.log.or(file.log),
             token_file: self.token_file.or(file.token_file),
             tls_cert: self.tls_cert.or(file.tls_cert),
             tls_key: self.tls_key.or(file.tls_key),
             insecure: self.insecure || file.insecure,
+            aliases: file.aliases,
         }
         .validated()
+        .and_then(|c| c.rig_aliases().map_err(|e| err_in(&path, e)).map(|_| c))
     }
 
     fn from_toml_file(path: &Path) -> Result<Config, ConfigError> {
@@ -157,6 +177,13 @@ impl Config {
                 "--empty-grace-secs {g}: expected a number of seconds ≥ 0"
             )));
         }
+        if let Some(t) = self.http_timeout_secs
+            && !(t.is_finite() && (0.1..=86400.0).contains(&t))
+        {
+            return Err(ConfigError::Invalid(format!(
+                "--http-timeout-secs {t}: expected 0.1 to 86400 seconds"
+            )));
+        }
         if self.token_file.is_none() && !self.insecure {
             let open = [
                 ("gRPC", "--listen", self.listen_addr()),
@@ -178,6 +205,16 @@ impl Config {
         Ok(self)
     }
 
+    /// The `[aliases]` table as the engine's aliases; an unknown point name is refused.
+    pub fn rig_aliases(&self) -> Result<Aliases, String> {
+        Aliases::from_pairs(
+            self.aliases
+                .iter()
+                .map(|(point, joints)| (point.as_str(), joints.as_slice())),
+        )
+        .map_err(|e| format!("[aliases]: {e}"))
+    }
+
     /// Training epochs with their default.
     pub fn epochs(&self) -> usize {
         self.epochs.unwrap_or(som::DEFAULT_EPOCHS)
@@ -192,6 +229,14 @@ impl Config {
     pub fn empty_grace(&self) -> std::time::Duration {
         self.empty_grace_secs.map_or(
             crate::archive::DEFAULT_EMPTY_GRACE,
+            std::time::Duration::from_secs_f64,
+        )
+    }
+
+    /// The web connection timeout with its default.
+    pub fn http_timeout(&self) -> std::time::Duration {
+        self.http_timeout_secs.map_or(
+            crate::idle::DEFAULT_TIMEOUT,
             std::time::Duration::from_secs_f64,
         )
     }
@@ -212,6 +257,14 @@ impl Config {
     /// The web UI address with its default.
     pub fn http_addr(&self) -> SocketAddr {
         self.http.unwrap_or_else(|| ([127, 0, 0, 1], 50080).into())
+    }
+}
+
+/// An error in the config file at `path`.
+fn err_in(path: &Path, message: String) -> ConfigError {
+    ConfigError::File {
+        path: path.display().to_string(),
+        message,
     }
 }
 

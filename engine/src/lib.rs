@@ -18,8 +18,10 @@ pub mod fbx;
 pub mod index;
 pub mod levels;
 pub mod map;
+pub mod mirror;
 pub mod pose;
 pub mod render;
+pub mod rig;
 pub mod samples;
 pub mod som;
 #[cfg(any(test, feature = "synth"))]

@@ -4,6 +4,7 @@
 
 use super::Archive;
 use crate::store::{FileRecord, FileState};
+use motionmap_engine::rig::Aliases;
 use motionmap_engine::{pose, take};
 use std::collections::{HashMap, VecDeque};
 use std::path::{Component, Path};
@@ -167,14 +168,15 @@ pub fn same_stat(abs: &Path, size: u64, mtime: i64) -> bool {
     std::fs::metadata(abs).is_ok_and(|m| (m.len(), mtime_ns(&m)) == (size, mtime))
 }
 
-/// Parses a take file and computes the posture vectors of each of its takes.
-pub fn parse_take(rel: &str, bytes: &[u8]) -> Parsed {
+/// Parses a take file and computes the posture vectors of each of its takes (rigs mapped
+/// with the studio's `aliases`).
+pub fn parse_take(rel: &str, bytes: &[u8], aliases: &Aliases) -> Parsed {
     match take::parse(rel, bytes) {
         Err(e) => vec![(rel.to_string(), Err(e.to_string()))],
         Ok(takes) => takes
             .into_iter()
             .map(|(key, m)| {
-                let vectors = pose::posture_vectors(&m)
+                let vectors = pose::posture_vectors_with(&m, aliases)
                     .map(|v| (m.frames, m.frame_time, v))
                     .map_err(|e| format!("{key}: {e}"));
                 (key, vectors)
@@ -194,7 +196,7 @@ impl Archive {
         if let Some(p) = self.contents.lock().unwrap().get(hash, size, rel) {
             return p;
         }
-        let parsed = parse_take(rel, bytes);
+        let parsed = parse_take(rel, bytes, &self.aliases);
         self.contents.lock().unwrap().put(hash, size, &parsed);
         parsed
     }
@@ -258,9 +260,14 @@ impl Archive {
         let (size, mtime) = (meta.len(), mtime_ns(&meta));
         // The takes of one file share its size, mtime and hash: any of them tells.
         let known = self.serving().records_of(rel).into_iter().next();
+        // With studio aliases, a take that failed is tried again: the aliases may be what
+        // it lacked.
+        let retry = !self.aliases.is_empty();
+        let settled =
+            |k: &FileRecord| settled_record(k, size) && !(retry && k.state == FileState::Failed);
         if known
             .as_ref()
-            .is_some_and(|k| settled_record(k, size) && k.mtime_ns == mtime)
+            .is_some_and(|k| settled(k) && k.mtime_ns == mtime)
         {
             return Look::Unchanged;
         }
@@ -273,9 +280,7 @@ impl Archive {
         }
         let hash = content_hash(&bytes);
         // A take only touched (the indexed content) is not parsed again.
-        let touched = known
-            .as_ref()
-            .is_some_and(|k| settled_record(k, size) && k.hash == hash);
+        let touched = known.as_ref().is_some_and(|k| settled(k) && k.hash == hash);
         Look::Read(Prepared {
             size,
             mtime,

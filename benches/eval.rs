@@ -41,6 +41,9 @@
 //! of the median distance d̃ between the model vectors of 4-neighbouring nodes of the trained
 //! map.
 
+#[path = "eval/heldout.rs"]
+mod heldout;
+
 use motionmap_engine::bmu::BmuSearcher;
 use motionmap_engine::index::{self, Index, Query};
 use motionmap_engine::map::Map;
@@ -76,6 +79,14 @@ cargo bench --bench eval -- [OPTIONS]
   --detail-step K          the step the per-content and confusion tables use (default 0)
   --sweep params|velocity|epochs
                            run a built-in list of settings, one summary row each
+  --heldout                issue 13: ranked and clip figures held out over folds of styles
+                           (parameters chosen on the other folds; see benches/eval/heldout.rs)
+  --data DIR               (--heldout) any folder of labelled takes (default the shared set)
+  --label-regex RE         (--heldout) label = first capture of RE on the file name (default
+                           the `content` of the JSON beside each take)
+  --group-regex RE         (--heldout) fold group = first capture of RE on the file name
+                           (default the JSON's `style`, else the file)
+  --folds K                (--heldout) folds over the groups (default 3)
 ";
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -147,6 +158,7 @@ struct Options {
     steps: Vec<f32>,
     detail_step: usize,
     sweep: Option<String>,
+    heldout: Option<heldout::HeldOut>,
 }
 
 fn parse_args() -> Result<Options, String> {
@@ -167,7 +179,15 @@ fn parse_args() -> Result<Options, String> {
         steps: vec![0.0, 1.0, 2.0, 3.0],
         detail_step: 0,
         sweep: None,
+        heldout: None,
     };
+    let mut held = heldout::HeldOut {
+        data: None,
+        label_regex: None,
+        group_regex: None,
+        folds: 3,
+    };
+    let mut want_held = false;
     let mut args = std::env::args().skip(1);
     while let Some(arg) = args.next() {
         if arg == "--bench" {
@@ -253,6 +273,11 @@ fn parse_args() -> Result<Options, String> {
                 }
             }
             "--detail-step" => o.detail_step = num(&value()?)? as usize,
+            "--heldout" => want_held = true,
+            "--data" => held.data = Some(PathBuf::from(value()?)),
+            "--label-regex" => held.label_regex = Some(value()?),
+            "--group-regex" => held.group_regex = Some(value()?),
+            "--folds" => held.folds = num(&value()?)? as usize,
             "--sweep" => {
                 let v = value()?;
                 if !["params", "velocity", "epochs"].contains(&v.as_str()) {
@@ -274,6 +299,9 @@ fn parse_args() -> Result<Options, String> {
         ));
     }
     o.base.label = o.base.describe();
+    if want_held || held.data.is_some() || held.label_regex.is_some() {
+        o.heldout = Some(held);
+    }
     Ok(o)
 }
 
@@ -1096,6 +1124,21 @@ fn main() {
         }
     };
     let t = Instant::now();
+    if let Some(h) = &o.heldout {
+        println!("# Retrieval quality, held out\n");
+        println!(
+            "`cargo bench --bench eval -- {}` on {}.\n",
+            std::env::args()
+                .skip(1)
+                .filter(|a| a != "--bench")
+                .collect::<Vec<_>>()
+                .join(" "),
+            today()
+        );
+        heldout::run(h, &o.base);
+        eprintln!("eval done in {:.1} s", t.elapsed().as_secs_f64());
+        return;
+    }
     let (takes, names) = load();
     let n_frames: usize = takes.iter().map(frames).sum();
     eprintln!(

@@ -5,6 +5,7 @@
 //!
 //! `cargo bench --bench pipeline` (builds the release `motionmapd` first; the synthetic
 //! archive is written once to `target/bench-archive-1m`). `-- --quick` skips the 1 M part.
+//! `-- --daemon-1m` runs only the daemon on the 1 M archive (the search and clip latency tables).
 //! `-- --scale` runs only the real daemon's cold start on growing archives (a mixed 80 k
 //! one of 600 takes, then 100 k to 5 M frames: `motionmap_tests::scale_archive`) and prints
 //! how time and memory grow, stage by stage from the daemon's log.
@@ -268,8 +269,41 @@ async fn daemon_run(label: &str, archive: &Path, files: u64) {
             );
         }
     }
+    like_latency(&client, &listed).await;
     drop(daemon);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Issue 13: query by example clip over gRPC: clips of 30–70 % of up to 200 takes, best 20.
+async fn like_latency(client: &Client, listed: &[pb::FileInfo]) {
+    let mut lat = Vec::new();
+    let mut candidates = 0u64;
+    for round in 0..3 {
+        for f in listed.iter().filter(|f| f.frames >= 10).take(200) {
+            let frames = f.frames as u32;
+            let (start, end) = (frames * (3 + round) / 10, frames * (6 + round) / 10);
+            let t0 = Instant::now();
+            let r = client
+                .search_like(pb::SearchLikeRequest {
+                    file: f.path.clone(),
+                    start,
+                    end,
+                    limit: 20,
+                    ..Default::default()
+                })
+                .await
+                .unwrap();
+            lat.push(t0.elapsed());
+            candidates += r.total;
+        }
+    }
+    lat.sort();
+    println!(
+        "query by example clip (30–60 %, 40–70 %, 50–80 % of each take, best 20): p50 {:.1?}, p99 {:.1?}, mean {:.0} candidate segments",
+        lat[lat.len() / 2],
+        lat[lat.len() * 99 / 100],
+        candidates as f64 / lat.len() as f64
+    );
 }
 
 /// Writes (once) a synthetic archive of at least `frames` frames.
@@ -298,7 +332,6 @@ fn synthetic_archive(frames: usize) -> (PathBuf, Vec<PathBuf>) {
     paths.sort();
     (dir, paths)
 }
-
 
 /// The number after `key=` in the last log line containing `line`.
 fn log_figure(log: &str, line: &str, key: &str) -> Option<f64> {
@@ -383,6 +416,12 @@ async fn main() {
     }
     let quick = std::env::args().any(|a| a == "--quick");
     motionmap_tests::build_release_daemon();
+    if std::env::args().any(|a| a == "--daemon-1m") {
+        // Only the daemon on the 1 M-frame synthetic archive (latency tables).
+        let (dir, files) = synthetic_archive(1_000_000);
+        daemon_run("synthetic 1M frames", &dir, files.len() as u64).await;
+        return;
+    }
     if std::env::args().any(|a| a == "--scale") {
         scaling().await;
         return;

@@ -38,9 +38,9 @@ use motionmap_proto::motion_map_client::MotionMapClient;
 pub use motionmap_proto::{
     Chunk, Cluster, Event, ExpandKeyRequest, ExportRequest, FileInfo, FileState, GetMapRequest,
     Grid, Image, ListFilesReply, ListFilesRequest, LocateReply, LocateRequest, MapReply, NodeSet,
-    RenderIconRequest, RenderMapRequest, RenderTrajectoryRequest, RetrainProgress, RetrainRequest,
-    SearchReply, SearchRequest, Segment, StatusReply, StatusRequest, TrainerKind, View,
-    WatchRequest,
+    Order, RenderIconRequest, RenderMapRequest, RenderTrajectoryRequest, RetrainProgress,
+    RetrainRequest, SearchLikeRequest, SearchReply, SearchRequest, Segment, StatusReply,
+    StatusRequest, TrainerKind, View, WatchRequest,
 };
 
 /// The address the CLI talks to when neither `--server` nor `MOTIONMAP_SERVER` is given.
@@ -528,6 +528,17 @@ impl Client {
     pub async fn search(&self, request: SearchRequest) -> Result<SearchReply, ClientError> {
         let mut rpc = self.inner.clone();
         let reply = rpc.search(self.request(request)).await;
+        Ok(reply.map_err(|s| self.error(s))?.into_inner())
+    }
+
+    /// Query by example clip (issue 13): segments like frames `start..=end` of a take, best
+    /// first.
+    pub async fn search_like(
+        &self,
+        request: SearchLikeRequest,
+    ) -> Result<SearchReply, ClientError> {
+        let mut rpc = self.inner.clone();
+        let reply = rpc.search_like(self.request(request)).await;
         Ok(reply.map_err(|s| self.error(s))?.into_inner())
     }
 

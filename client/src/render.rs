@@ -101,7 +101,7 @@ pub fn files_text(files: &[FileInfo], total: u64) -> String {
 }
 
 /// `search`: a header line `generation G: N segments in F files`, then one aligned line
-/// per segment `file  start-end  (N frames)`.
+/// per segment in the answer's order `file  start-end  (N frames)  score S`.
 pub fn search_text(reply: &SearchReply) -> String {
     let shown = reply.segments.len() as u64;
     let total = reply.total.max(shown);
@@ -127,12 +127,19 @@ pub fn search_text(reply: &SearchReply) -> String {
         .max()
         .unwrap_or(0);
     let range_width = ranges.iter().map(String::len).max().unwrap_or(0);
-    for (segment, range) in reply.segments.iter().zip(&ranges) {
-        let frames = u64::from(segment.end.saturating_sub(segment.start)) + 1;
+    let lengths: Vec<String> = reply
+        .segments
+        .iter()
+        .map(|s| {
+            let frames = u64::from(s.end.saturating_sub(s.start)) + 1;
+            format!("({})", plural(frames, "frame", "frames"))
+        })
+        .collect();
+    let length_width = lengths.iter().map(String::len).max().unwrap_or(0);
+    for ((segment, range), length) in reply.segments.iter().zip(&ranges).zip(&lengths) {
         out.push_str(&format!(
-            "{:<file_width$}  {range:>range_width$}  ({})\n",
-            segment.file,
-            plural(frames, "frame", "frames"),
+            "{:<file_width$}  {range:>range_width$}  {length:<length_width$}  score {:.3}\n",
+            segment.file, segment.score,
         ));
     }
     out
@@ -325,11 +332,13 @@ mod tests {
                     file: "walk/walk01.bvh".into(),
                     start: 120,
                     end: 245,
+                    score: 0.25,
                 },
                 Segment {
                     file: "run.bvh".into(),
                     start: 7,
                     end: 7,
+                    score: 1.5,
                 },
             ],
             expanded: vec![
@@ -351,8 +360,8 @@ mod tests {
         assert_eq!(
             v["segments"],
             json!([
-                {"file": "walk/walk01.bvh", "start": 120, "end": 245},
-                {"file": "run.bvh", "start": 7, "end": 7},
+                {"file": "walk/walk01.bvh", "start": 120, "end": 245, "score": 0.25},
+                {"file": "run.bvh", "start": 7, "end": 7, "score": 1.5},
             ])
         );
         assert_eq!(v["expanded"], json!([[4, 5, 25], [30]]));
@@ -366,8 +375,14 @@ mod tests {
         let text = search_text(&search());
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(lines[0], "generation 3: 2 segments in 2 files");
-        assert_eq!(lines[1], "walk/walk01.bvh  120-245  (126 frames)");
-        assert_eq!(lines[2], "run.bvh              7-7  (1 frame)");
+        assert_eq!(
+            lines[1],
+            "walk/walk01.bvh  120-245  (126 frames)  score 0.250"
+        );
+        assert_eq!(
+            lines[2],
+            "run.bvh              7-7  (1 frame)     score 1.500"
+        );
         let mut cut = search();
         cut.total = 40;
         cut.files = 1;

@@ -24,7 +24,8 @@
 //! | `GET /api/trajectory?file=&generation=` | `{generation, file, frames, frame_time, runs: [[node, first, last], ...]}`: the node of every frame, run-length coded (`GetFileNodes`) |
 //! | `GET /api/locate?file=&frame=` | as `motionmap locate --json` |
 //! | `GET /api/expand?node=&threshold=&generation=` | `{generation, node, threshold, nodes: [...]}` |
-//! | `GET /api/search?keys=1,2&threshold=&max_frames=&generation=&offset=&limit=` | as `motionmap search --json`, plus `keys`, `threshold` and `offset`; `limit` default 100, ≤ 10000 |
+//! | `GET /api/search?keys=1,2&threshold=&max_frames=&generation=&offset=&limit=&order=rank\|file&files=GLOB,GLOB` | as `motionmap search --json` (segments best first, each with its `score`), plus `keys`, `threshold` and `offset`; `limit` default 100, ≤ 10000 |
+//! | `GET /api/like?file=&start=&end=&generation=&offset=&limit=&order=&files=` | query by example clip: as `/api/search`, plus `like: {file, start, end}` |
 //! | `GET /api/export?file=&start=&end=` | the segment as a BVH download (`Content-Disposition: attachment; filename="walk_12-80.bvh"`) |
 //!
 //! `neighbour_distance` is the median distance d̃ between the model vectors of
@@ -34,7 +35,7 @@
 
 use crate::archive::Archive;
 use crate::error::{Error, off_thread};
-use crate::request::{self, Export, Icon, MapPicture, Page, Search, Trajectory};
+use crate::request::{self, Export, Icon, Like, MapPicture, Order, Page, Search, Trajectory};
 use crate::service::convert;
 use axum::Router;
 use axum::extract::{FromRequestParts, Path, Query, State};
@@ -42,7 +43,7 @@ use axum::http::{HeaderMap, HeaderValue, StatusCode, header, request::Parts};
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use motionmap_engine::render::View;
-use motionmap_proto::json;
+use motionmap_proto::{self as pb, json};
 use serde_json::{Value, json};
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -76,6 +77,7 @@ pub fn router(archive: Arc<Archive>) -> Router {
         .route("/api/locate", get(locate))
         .route("/api/expand", get(expand))
         .route("/api/search", get(search))
+        .route("/api/like", get(like))
         .route("/api/export", get(export))
         .fallback(not_found)
         .with_state(archive)
@@ -487,6 +489,8 @@ async fn search(State(a): State<Shared>, p: Params) -> ApiResult {
         "generation",
         "offset",
         "limit",
+        "order",
+        "files",
     ])?;
     let offset = at_most("offset", p.u32_or("offset", 0)?, SEARCH_MAX)?;
     let limit = at_most("limit", p.u32_or("limit", SEARCH_PAGE)?, SEARCH_MAX)?;
@@ -498,19 +502,80 @@ async fn search(State(a): State<Shared>, p: Params) -> ApiResult {
         // The archive answers from the first segment: ask for everything up to this page's
         // end, then skip to the page.
         (offset + limit).clamp(1, SEARCH_MAX),
+    )?
+    .narrowed(order_of(&p)?, &globs_of(&p))?;
+    let reply = convert::found(a.search(&search)?);
+    let mut body = json::search_json(&page_of(reply, offset, limit));
+    body["keys"] = json!(search.query.keys());
+    body["threshold"] = json!(search.query.threshold());
+    body["offset"] = json!(offset);
+    Ok(json_response(body))
+}
+
+/// Query by example clip (issue 13): as `/api/search`, for frames `start..=end` of `file`.
+async fn like(State(a): State<Shared>, p: Params) -> ApiResult {
+    p.only(&[
+        "file",
+        "start",
+        "end",
+        "generation",
+        "offset",
+        "limit",
+        "order",
+        "files",
+    ])?;
+    let offset = at_most("offset", p.u32_or("offset", 0)?, SEARCH_MAX)?;
+    let limit = at_most("limit", p.u32_or("limit", SEARCH_PAGE)?, SEARCH_MAX)?;
+    let like = Like::new(
+        p.generation()?,
+        p.required("file")?,
+        p.required_u32("start")?,
+        p.required_u32("end")?,
+        (offset + limit).clamp(1, SEARCH_MAX),
+        order_of(&p)?,
+        &globs_of(&p),
     )?;
-    let mut reply = convert::found(a.search(&search)?);
+    let clip = like.clip.clone();
+    let found = run(&a, move |a| a.search_like(&like)).await?;
+    let mut body = json::search_json(&page_of(convert::found(found), offset, limit));
+    body["like"] = json!({ "file": clip.file, "start": clip.start, "end": clip.end });
+    body["offset"] = json!(offset);
+    Ok(json_response(body))
+}
+
+/// The segments `offset..offset + limit` of an answer.
+fn page_of(mut reply: pb::SearchReply, offset: u32, limit: u32) -> pb::SearchReply {
     reply.segments = reply
         .segments
         .into_iter()
         .skip(offset as usize)
         .take(limit as usize)
         .collect();
-    let mut body = json::search_json(&reply);
-    body["keys"] = json!(search.query.keys());
-    body["threshold"] = json!(search.query.threshold());
-    body["offset"] = json!(offset);
-    Ok(json_response(body))
+    reply
+}
+
+/// `order=rank|file` (default rank).
+fn order_of(p: &Params) -> Result<Order, ApiError> {
+    match p.text("order") {
+        None | Some("rank") => Ok(Order::Rank),
+        Some("file") => Ok(Order::File),
+        Some(other) => Err(ApiError::bad_request(format!(
+            "parameter order={other:?}: expected rank or file"
+        ))),
+    }
+}
+
+/// `files=GLOB,GLOB` (globs separated by commas; none: every take).
+fn globs_of(p: &Params) -> Vec<String> {
+    p.text("files")
+        .map(|t| {
+            t.split(',')
+                .map(str::trim)
+                .filter(|g| !g.is_empty())
+                .map(String::from)
+                .collect()
+        })
+        .unwrap_or_default()
 }
 
 async fn export(State(a): State<Shared>, p: Params) -> ApiResult {

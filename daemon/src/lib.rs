@@ -8,6 +8,7 @@ pub mod archive;
 pub mod auth;
 pub mod config;
 pub mod error;
+pub mod glob;
 pub mod http;
 pub mod request;
 pub mod service;

@@ -3,7 +3,9 @@
 //! parse their own syntax), so a value is checked once, where it enters.
 
 use crate::error::{Error, Result};
+pub use crate::glob::FileFilter;
 use motionmap_engine::index::{self, Query};
+pub use motionmap_engine::rank::Order;
 use motionmap_engine::render::{self, View};
 use motionmap_engine::som::Trainer;
 
@@ -40,6 +42,10 @@ pub struct Search {
     pub query: Query,
     /// Segments returned at most, 1..=[`MAX_SEGMENTS`].
     pub limit: usize,
+    /// Best score first, or the paper's file order.
+    pub order: Order,
+    /// The takes searched.
+    pub files: FileFilter,
 }
 
 impl Search {
@@ -57,9 +63,70 @@ impl Search {
             generation,
             query,
             limit: limit.min(MAX_SEGMENTS),
+            order: Order::Rank,
+            files: FileFilter::default(),
+        })
+    }
+
+    /// The same search in `order`, narrowed to takes matching `files` (globs, see
+    /// [`crate::glob`]; none means every take).
+    pub fn narrowed(mut self, order: Order, files: &[String]) -> Result<Search> {
+        self.order = order;
+        self.files = FileFilter::new(files)?;
+        Ok(self)
+    }
+}
+
+/// Longest clip a query by example may name, in frames (the re-ranking's cost grows with it).
+pub const MAX_CLIP_FRAMES: u32 = 100_000;
+
+/// A query by example clip: segments like frames `start..=end` of `file`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Like {
+    pub generation: u64,
+    pub clip: Export,
+    /// Segments returned at most, 1..=[`MAX_SEGMENTS`].
+    pub limit: usize,
+    pub order: Order,
+    pub files: FileFilter,
+}
+
+impl Like {
+    /// `limit` 0 means [`DEFAULT_LIKE_LIMIT`]; whether the frames exist is the archive's to
+    /// check.
+    pub fn new(
+        generation: u64,
+        file: &str,
+        start: u32,
+        end: u32,
+        limit: u32,
+        order: Order,
+        files: &[String],
+    ) -> Result<Like> {
+        let clip = Export::new(file, start, end)?;
+        if end - start >= MAX_CLIP_FRAMES {
+            return Err(Error::BadArgument(format!(
+                "clip {start}..={end} of {file}: {} frames, at most {MAX_CLIP_FRAMES}",
+                end - start + 1
+            )));
+        }
+        Ok(Like {
+            generation,
+            clip,
+            limit: sized(
+                limit,
+                DEFAULT_LIKE_LIMIT as u32,
+                MAX_SEGMENTS as u32,
+                "limit",
+            )? as usize,
+            order,
+            files: FileFilter::new(files)?,
         })
     }
 }
+
+/// Segments a query by example returns by default.
+pub const DEFAULT_LIKE_LIMIT: usize = 100;
 
 /// A page of the file list: files whose path contains `filter`.
 #[derive(Debug, Clone, PartialEq)]

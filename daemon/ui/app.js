@@ -21,7 +21,8 @@ const state = {
   keys: [],
   threshold: 0,
   steps: 0,
-  search: null, // last /api/search reply
+  search: null, // last /api/search (or /api/like) reply
+  like: null, // {file, start, end}: query by example clip instead of the keys (issue 13)
   resultsOffset: 0,
   searchSeq: 0,
   hover: -1,
@@ -446,6 +447,7 @@ function addKey(node) {
 }
 
 function keysChanged() {
+  state.like = null; // the keys are the query again
   state.resultsOffset = 0;
   renderKeys();
   runSearch();
@@ -502,10 +504,16 @@ function maxFrames() {
   return Number.isFinite(v) && v > 0 ? Math.floor(v) : 0;
 }
 
+/** The narrowing globs of the "takes" box (comma separated), as the API's `files`. */
+function searchFiles() {
+  return $('search-files').value.split(',').map((g) => g.trim()).filter(Boolean).join(',');
+}
+
 async function runSearch() {
   const seq = ++state.searchSeq;
   const panel = $('results');
-  if (!state.keys.length) {
+  renderLike();
+  if (!state.keys.length && !state.like) {
     state.search = null;
     panel.dataset.state = 'idle';
     renderResults();
@@ -514,18 +522,26 @@ async function runSearch() {
   }
   panel.dataset.state = 'loading';
   try {
-    const r = await api('/api/search', {
-      keys: state.keys.join(','),
-      threshold: state.threshold,
-      max_frames: maxFrames() || undefined,
+    const common = {
       generation: state.generation,
       offset: state.resultsOffset,
       limit: RESULTS_PAGE,
-    });
+      order: $('order').value,
+      files: searchFiles() || undefined,
+    };
+    const r = state.like
+      ? await api('/api/like', { ...state.like, ...common })
+      : await api('/api/search', {
+        keys: state.keys.join(','),
+        threshold: state.threshold,
+        max_frames: maxFrames() || undefined,
+        ...common,
+      });
     if (seq !== state.searchSeq) return;
     state.search = r;
     panel.dataset.threshold = String(state.threshold);
-    panel.dataset.keys = state.keys.join(',');
+    panel.dataset.keys = state.like ? '' : state.keys.join(',');
+    panel.dataset.like = state.like ? `${state.like.file}#${state.like.start}-${state.like.end}` : '';
     panel.dataset.total = r.total;
     panel.dataset.files = r.files;
     renderResults();
@@ -536,6 +552,31 @@ async function runSearch() {
     panel.dataset.state = 'error';
     showError(`search: ${e.message}`);
   }
+}
+
+/** Query by example clip: segments like frames start..end of file, best first. */
+function findSimilar(file, start, end) {
+  state.like = { file, start, end };
+  state.resultsOffset = 0;
+  runSearch();
+}
+
+function renderLike() {
+  const info = $('like-info');
+  info.replaceChildren();
+  info.hidden = !state.like;
+  if (!state.like) return;
+  const { file, start, end } = state.like;
+  const clear = document.createElement('button');
+  clear.type = 'button';
+  clear.className = 'small';
+  clear.textContent = 'Back to the keys';
+  clear.addEventListener('click', () => {
+    state.like = null;
+    state.resultsOffset = 0;
+    runSearch();
+  });
+  info.append(`Like ${file}, frames ${start}–${end} `, clear);
 }
 
 // ---------------------------------------------------------------------------------------
@@ -597,13 +638,26 @@ function renderResults() {
     const frames = document.createElement('div');
     frames.className = 'frames';
     frames.textContent = `frames ${seg.start}–${seg.end} · ${fmt(seg.end - seg.start + 1)} frames`;
+    const score = document.createElement('span');
+    score.className = 'score';
+    score.textContent = ` · score ${Number(seg.score).toFixed(3)}`;
+    score.title = 'lower is closer';
+    frames.append(score);
+    li.dataset.score = seg.score;
+    li.dataset.rank = r.offset + i + 1;
+    const similar = document.createElement('button');
+    similar.type = 'button';
+    similar.className = 'small similar';
+    similar.textContent = 'Find similar';
+    similar.title = 'search the archive for segments like this one';
+    similar.addEventListener('click', () => findSimilar(seg.file, seg.start, seg.end));
     const link = document.createElement('a');
     link.className = 'bvh';
     link.href = exportUrl(seg);
     link.textContent = 'BVH';
     link.title = 'download this segment as a BVH file';
     link.setAttribute('download', '');
-    info.append(name, frames, link);
+    info.append(name, frames, link, ' ', similar);
     li.append(canvas, info);
     list.append(li);
     const p = new Preview(canvas, seg, frames);
@@ -1054,7 +1108,16 @@ async function showTrajectory(file, highlight = null) {
       document.querySelectorAll('.file-item.active').forEach((b) => b.classList.remove('active'));
       drawOverlay();
     });
-    info.append(png, ' ', clear);
+    const similar = document.createElement('button');
+    similar.type = 'button';
+    similar.className = 'small similar';
+    // The highlighted range, or the middle 40 % of the take.
+    const [from, to] = highlight
+      || [Math.floor(t.frames * 0.3), Math.max(Math.floor(t.frames * 0.3), Math.ceil(t.frames * 0.7) - 1)];
+    similar.textContent = 'Find similar';
+    similar.title = `search for segments like frames ${from}–${to} of this take`;
+    similar.addEventListener('click', () => findSimilar(file, from, to));
+    info.append(png, ' ', clear, ' ', similar);
     document.querySelectorAll('.file-item').forEach((b) => b.classList.toggle('active', b.dataset.path === file));
     drawOverlay();
   } catch (e) {
@@ -1101,6 +1164,14 @@ function wire() {
     state.steps = 0;
     state.threshold = 0;
     renderThreshold();
+    state.resultsOffset = 0;
+    runSearch();
+  });
+  $('search-files').addEventListener('input', debounce(() => {
+    state.resultsOffset = 0;
+    runSearch();
+  }, 300));
+  $('order').addEventListener('change', () => {
     state.resultsOffset = 0;
     runSearch();
   });

@@ -3,7 +3,7 @@
 //! The modules follow the pipeline of the paper (Sakamoto, Kuriyama & Kaneko, *Motion map*):
 //! [`bvh`] reads and cuts takes, [`pose`] turns a take into posture vectors, [`samples`]
 //! picks the training postures, [`som`] trains a [`map::Map`], [`bmu`] maps frames to its
-//! nodes, [`cluster`] finds the posture icons, [`index`] answers key-posture searches and
+//! nodes, [`cluster`] finds the posture icons, [`index`] answers key-posture searches, [`rank`] orders their answers and
 //! [`render`] draws figures, maps and trajectories. With the `synth` feature, [`synth`]
 //! writes synthetic takes with known answers for tests and benches.
 //!
@@ -16,8 +16,10 @@ pub mod cluster;
 pub mod index;
 pub mod map;
 pub mod pose;
+pub mod rank;
 pub mod render;
 pub mod samples;
+pub mod similar;
 pub mod som;
 #[cfg(any(test, feature = "synth"))]
 pub mod synth;

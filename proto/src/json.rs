@@ -87,12 +87,12 @@ pub fn files_json(files: &[FileInfo]) -> Value {
     Value::Array(files.iter().map(file_json).collect())
 }
 
-/// `search --json`.
+/// `search --json`: segments in the answer's order (best first unless `--order file`).
 pub fn search_json(reply: &SearchReply) -> Value {
     let segments: Vec<Value> = reply
         .segments
         .iter()
-        .map(|s| json!({ "file": s.file, "start": s.start, "end": s.end }))
+        .map(|s| json!({ "file": s.file, "start": s.start, "end": s.end, "score": s.score }))
         .collect();
     let expanded: Vec<Value> = reply.expanded.iter().map(|set| json!(set.nodes)).collect();
     json!({

@@ -14,8 +14,8 @@ use serde_json::Value;
 use motionmap_engine::som::Trainer;
 
 use motionmap_client::{
-    Client, DEFAULT_SERVER, RetrainProgress, RetrainRequest, SearchRequest, TrainerKind, View,
-    check_token, render, write_file_atomically,
+    Client, DEFAULT_SERVER, RetrainProgress, RetrainRequest, SearchLikeRequest, SearchRequest,
+    TrainerKind, View, check_token, render, write_file_atomically,
 };
 
 /// Find and cut motion-capture segments by posture: the client of motionmapd.
@@ -145,7 +145,8 @@ struct SearchArgs {
     #[arg(
         long,
         value_name = "ID[,ID...]",
-        required = true,
+        required_unless_present = "like",
+        conflicts_with = "like",
         value_delimiter = ',',
         allow_negative_numbers = true,
         value_parser = parse_node
@@ -169,6 +170,40 @@ struct SearchArgs {
     /// The map generation the key ids belong to (default: the current one)
     #[arg(long, value_name = "G", allow_negative_numbers = true, value_parser = generation_number)]
     generation: Option<u64>,
+    /// Order of the segments: best score first, or the paper's unranked file order
+    #[arg(long, value_enum, default_value_t = OrderArg::Rank)]
+    order: OrderArg,
+    /// Only takes whose archive path matches GLOB (`*` within a folder, `**` across
+    /// folders; without `/` the file name); repeatable
+    #[arg(long = "files", value_name = "GLOB")]
+    files: Vec<String>,
+    /// Query by example: segments like frames --start..=--end of this take
+    #[arg(long, value_name = "FILE", requires_all = ["start", "end"])]
+    like: Option<String>,
+    /// First frame of the --like clip (from 0)
+    #[arg(long, value_name = "S", requires = "like", allow_negative_numbers = true, value_parser = whole)]
+    start: Option<u32>,
+    /// Last frame of the --like clip, included
+    #[arg(long, value_name = "E", requires = "like", allow_negative_numbers = true, value_parser = whole)]
+    end: Option<u32>,
+}
+
+/// `search --order`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum OrderArg {
+    /// Best score first
+    Rank,
+    /// By file, start, end
+    File,
+}
+
+impl OrderArg {
+    fn proto(self) -> i32 {
+        match self {
+            OrderArg::Rank => motionmap_client::Order::Rank as i32,
+            OrderArg::File => motionmap_client::Order::File as i32,
+        }
+    }
 }
 
 #[derive(Debug, Args)]
@@ -469,14 +504,29 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
             )
         }
         Command::Search(args) => {
-            let request = SearchRequest {
-                generation: generation(args.generation),
-                keys: args.keys,
-                threshold: args.threshold,
-                max_frames: args.max_frames.unwrap_or(0),
-                limit: args.limit.unwrap_or(0),
+            let reply = if let Some(file) = args.like {
+                let request = SearchLikeRequest {
+                    generation: generation(args.generation),
+                    file,
+                    start: args.start.unwrap_or(0),
+                    end: args.end.unwrap_or(0),
+                    limit: args.limit.unwrap_or(0),
+                    files: args.files,
+                    order: args.order.proto(),
+                };
+                client.search_like(request).await?
+            } else {
+                let request = SearchRequest {
+                    generation: generation(args.generation),
+                    keys: args.keys,
+                    threshold: args.threshold,
+                    max_frames: args.max_frames.unwrap_or(0),
+                    limit: args.limit.unwrap_or(0),
+                    order: args.order.proto(),
+                    files: args.files,
+                };
+                client.search(request).await?
             };
-            let reply = client.search(request).await?;
             emit_either(
                 json,
                 || render::search_json(&reply),

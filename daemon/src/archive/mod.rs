@@ -9,16 +9,18 @@
 
 mod disk;
 mod pictures;
+mod query;
 mod retrain;
 mod state;
 mod sync;
 
 pub use disk::{WRITE_GRACE, content_hash};
+pub use query::{Found, FoundSegment};
 pub use retrain::Progress;
 pub use state::{Generation, Serving};
 
 use crate::error::{Error, Result};
-use crate::request::{Export, Page, Search};
+use crate::request::{Export, Page};
 use crate::store::{FileRecord, FileState, GenerationRecord, Store};
 use motionmap_engine::index::{self, Index};
 use motionmap_engine::samples::{SampleSet, Source};
@@ -85,16 +87,6 @@ pub enum Outcome {
     Unsettled,
     Removed,
     Ignored,
-}
-
-/// A search answer with file paths.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Found {
-    pub generation: u64,
-    pub files: usize,
-    pub total: usize,
-    pub segments: Vec<(String, u32, u32)>,
-    pub expanded: Vec<Vec<u32>>,
 }
 
 /// The node of one frame.
@@ -324,29 +316,6 @@ impl Archive {
             generation: g.id(),
             record: s.file(rel)?.clone(),
             nodes: nodes.clone(),
-        })
-    }
-
-    /// The paper's search, with file paths.
-    pub fn search(&self, search: &Search) -> Result<Found> {
-        let s = self.serving();
-        let g = s.generation_checked(search.generation)?;
-        let r = index::search(&g.index, g.map(), &search.query)?;
-        let segments = r
-            .segments
-            .iter()
-            .take(search.limit)
-            .map(|seg| {
-                let path = s.paths.get(&seg.file).cloned().unwrap_or_default();
-                (path, seg.start, seg.end)
-            })
-            .collect();
-        Ok(Found {
-            generation: g.id(),
-            files: r.files,
-            total: r.segments.len(),
-            segments,
-            expanded: r.expanded,
         })
     }
 

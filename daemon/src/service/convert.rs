@@ -5,6 +5,7 @@
 use crate::archive::{Event, FileNodes, Found, Located, MapView, Status};
 use crate::error::{Error, Result};
 use crate::store::{FileRecord, FileState, GenerationRecord};
+use motionmap_engine::rank::Order;
 use motionmap_engine::render::View;
 use motionmap_engine::som::Trainer;
 use motionmap_proto as pb;
@@ -114,6 +115,17 @@ pub fn file_nodes(f: &FileNodes) -> pb::FileNodesReply {
     }
 }
 
+/// The order of a search answer.
+pub fn order(o: i32) -> Result<Order> {
+    match pb::Order::try_from(o) {
+        Ok(pb::Order::Rank) => Ok(Order::Rank),
+        Ok(pb::Order::File) => Ok(Order::File),
+        Err(_) => Err(Error::BadArgument(format!(
+            "order {o}: expected 0 (rank) or 1 (file)"
+        ))),
+    }
+}
+
 /// A search answer.
 pub fn found(f: Found) -> pb::SearchReply {
     pb::SearchReply {
@@ -122,7 +134,12 @@ pub fn found(f: Found) -> pb::SearchReply {
         segments: f
             .segments
             .into_iter()
-            .map(|(file, start, end)| pb::Segment { file, start, end })
+            .map(|s| pb::Segment {
+                file: s.file,
+                start: s.start,
+                end: s.end,
+                score: s.score,
+            })
             .collect(),
         expanded: f
             .expanded

@@ -7,7 +7,7 @@ pub mod convert;
 
 use crate::archive::Archive;
 use crate::error::{Error, off_thread};
-use crate::request::{self, Export, Icon, MapPicture, Page, Retrain, Search, Trajectory};
+use crate::request::{self, Export, Icon, Like, MapPicture, Page, Retrain, Search, Trajectory};
 use motionmap_proto as pb;
 use std::pin::Pin;
 use std::sync::Arc;
@@ -86,6 +86,22 @@ impl TryFrom<&pb::SearchRequest> for Search {
             r.threshold,
             r.max_frames,
             r.limit,
+        )?
+        .narrowed(convert::order(r.order)?, &r.files)
+    }
+}
+
+impl TryFrom<&pb::SearchLikeRequest> for Like {
+    type Error = Error;
+    fn try_from(r: &pb::SearchLikeRequest) -> Result<Like, Error> {
+        Like::new(
+            r.generation,
+            &r.file,
+            r.start,
+            r.end,
+            r.limit,
+            convert::order(r.order)?,
+            &r.files,
         )
     }
 }
@@ -275,5 +291,14 @@ impl pb::motion_map_server::MotionMap for Service {
             }
         });
         Ok(Response::new(Box::pin(ReceiverStream::new(rx))))
+    }
+
+    async fn search_like(
+        &self,
+        req: Request<pb::SearchLikeRequest>,
+    ) -> Result<Response<pb::SearchReply>, Status> {
+        let like = Like::try_from(req.get_ref())?;
+        let found = self.run(move |a| a.search_like(&like)).await?;
+        Ok(Response::new(convert::found(found)))
     }
 }

@@ -1,0 +1,191 @@
+//! The archive's searches (issue 13): the paper's key search narrowed to some takes, scored
+//! and ranked ([`motionmap_engine::rank`]), and the query by example clip
+//! ([`motionmap_engine::similar`]), both answering with the same [`Found`].
+
+use super::Archive;
+use super::state::Serving;
+use crate::error::{Error, Result};
+use crate::request::{FileFilter, Like, Search};
+use motionmap_engine::index::{self, FileId, Segment};
+use motionmap_engine::pose;
+use motionmap_engine::rank::{self, Order, Scored, Scorer};
+use motionmap_engine::similar::{self, LikeParams};
+use std::collections::HashMap;
+
+/// A search answer with file paths, best first (or in file order on request).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Found {
+    pub generation: u64,
+    /// Distinct files among all matching segments (the paper's "Choice").
+    pub files: usize,
+    /// Matching segments, of which `segments` are the first.
+    pub total: usize,
+    pub segments: Vec<FoundSegment>,
+    pub expanded: Vec<Vec<u32>>,
+}
+
+/// One segment of an answer.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FoundSegment {
+    pub file: String,
+    pub start: u32,
+    pub end: u32,
+    /// Lower is closer.
+    pub score: f32,
+}
+
+impl Archive {
+    /// The paper's search on the serving generation, narrowed to the request's takes,
+    /// scored, and the best `limit` returned in the request's order.
+    pub fn search(&self, search: &Search) -> Result<Found> {
+        let s = self.serving();
+        let g = s.generation_checked(search.generation)?;
+        let r = index::search(&g.index, g.map(), &search.query)?;
+        let segments = narrow(r.segments, &search.files, &s);
+        let scorer = Scorer::new(g.map(), search.query.keys());
+        let files = distinct_files(&segments);
+        let total = segments.len();
+        let mut segments = segments;
+        if search.order == Order::File {
+            // Already in file order: only the returned ones need a score.
+            segments.truncate(search.limit);
+        }
+        let mut scored = scorer.score_all(&segments, |f| g.bmus.get(&f).map(|n| &n[..]));
+        rank::best(&mut scored, search.order, search.limit);
+        Ok(Found {
+            generation: g.id(),
+            files,
+            total,
+            segments: with_paths(&scored, &s),
+            expanded: r.expanded,
+        })
+    }
+
+    /// Query by example clip: the keys come from the clip's frames' nodes
+    /// ([`similar::clip_keys`]), the paper's search with a widened T gives the candidates
+    /// (narrowed), the best [`similar::LIKE_CANDIDATES`] by the key score are re-ranked by
+    /// banded DTW on the stored posture vectors, and the best `limit` of those are returned.
+    pub fn search_like(&self, like: &Like) -> Result<Found> {
+        let clip = &like.clip;
+        // Under the read lock: the candidates and the paths of their files.
+        let (generation, mut found, own, paths, unit) = {
+            let s = self.serving();
+            let (g, nodes) = s.nodes_of(&clip.file, like.generation)?;
+            let own = s.file(&clip.file)?.id;
+            if clip.end as usize >= nodes.len() {
+                return Err(Error::BadArgument(format!(
+                    "clip {}..={} of {}: the take has {} frames",
+                    clip.start,
+                    clip.end,
+                    clip.file,
+                    nodes.len()
+                )));
+            }
+            let found = similar::candidates(
+                &g.index,
+                g.map(),
+                &nodes[clip.start as usize..=clip.end as usize],
+                &LikeParams::default(),
+                |f| s.paths.get(&f).is_some_and(|p| like.files.allows(p)),
+                |f| g.bmus.get(&f).map(|n| &n[..]),
+            )?;
+            let paths: HashMap<FileId, String> = found
+                .best
+                .iter()
+                .filter_map(|c| {
+                    let f = c.segment.file;
+                    s.paths.get(&f).map(|p| (f, p.clone()))
+                })
+                .collect();
+            (
+                g.id(),
+                found,
+                own,
+                paths,
+                g.map().median_neighbour_distance(),
+            )
+        };
+        // Outside the lock: read the vectors (one transaction) and warp.
+        let mut ids: Vec<FileId> = found.best.iter().map(|c| c.segment.file).collect();
+        ids.push(own);
+        ids.sort_unstable();
+        ids.dedup();
+        let mut vectors: HashMap<FileId, Vec<f32>> = HashMap::with_capacity(ids.len());
+        self.store.visit_vectors(&ids, &mut |id, v| {
+            vectors.insert(id, v.to_vec());
+        })?;
+        let query = vectors
+            .get(&own)
+            .and_then(|v| similar::resample(v, pose::DIM, clip.start, clip.end, similar::DTW_LEN))
+            .ok_or_else(|| Error::Changed(clip.file.clone()))?;
+        similar::rerank(
+            &query,
+            pose::DIM,
+            unit,
+            &mut found.best,
+            like.order,
+            like.limit,
+            |f| vectors.get(&f).map(Vec::as_slice),
+        );
+        let segments = found
+            .best
+            .iter()
+            .map(|c| FoundSegment {
+                file: paths.get(&c.segment.file).cloned().unwrap_or_default(),
+                start: c.segment.start,
+                end: c.segment.end,
+                score: c.score,
+            })
+            .collect();
+        Ok(Found {
+            generation,
+            files: found.files,
+            total: found.total,
+            segments,
+            expanded: found.expanded,
+        })
+    }
+}
+
+/// The segments of takes `filter` allows (segments come grouped by file: one match per file).
+fn narrow(segments: Vec<Segment>, filter: &FileFilter, s: &Serving) -> Vec<Segment> {
+    if filter.is_all() {
+        return segments;
+    }
+    let mut last: Option<(FileId, bool)> = None;
+    let mut segments = segments;
+    segments.retain(|seg| match last {
+        Some((f, keep)) if f == seg.file => keep,
+        _ => {
+            let keep = s.paths.get(&seg.file).is_some_and(|p| filter.allows(p));
+            last = Some((seg.file, keep));
+            keep
+        }
+    });
+    segments
+}
+
+/// Distinct files of segments sorted by file.
+fn distinct_files(segments: &[Segment]) -> usize {
+    let mut n = 0;
+    let mut last = None;
+    for seg in segments {
+        if last != Some(seg.file) {
+            n += 1;
+            last = Some(seg.file);
+        }
+    }
+    n
+}
+
+fn with_paths(scored: &[Scored], s: &Serving) -> Vec<FoundSegment> {
+    scored
+        .iter()
+        .map(|c| FoundSegment {
+            file: s.paths.get(&c.segment.file).cloned().unwrap_or_default(),
+            start: c.segment.start,
+            end: c.segment.end,
+            score: c.score,
+        })
+        .collect()
+}

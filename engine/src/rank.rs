@@ -1,0 +1,282 @@
+//! Ranking of found segments (issue 13): every segment of a key search gets a score, lower is
+//! closer, and answers come best first.
+//!
+//! The score of a segment found for the collapsed keys k₁..k_m, in units of the map's median
+//! neighbour distance d̃ (so that it means the same on every map):
+//!
+//! - **key fit**: the mean over the keys of the distance between the key's model vector and the
+//!   nearest model vector the segment visits for it: the start frame's node for k₁, the end
+//!   frame's node for k_m, the nearest node of any frame of the segment for a middle key. 0 at
+//!   T = 0 for the first and last key; it grows as T widens the keys;
+//! - **detour**: how much longer the segment's path over the map is than the direct path
+//!   through the keys: `max(0, P − D) / (D + d̃)`, where P sums the model vector distances of
+//!   consecutive frames' nodes from start to end and D sums those of consecutive keys. A
+//!   segment that goes from one key posture to the next the way the query's motion does
+//!   scores near 0; one that wanders through unrelated postures between them scores high.
+//!
+//! `score = key fit + DETOUR_WEIGHT × detour`. Ties (a one-key search at T = 0 gives every
+//! run the same score) keep the file order.
+//!
+//! The per-frame nodes of every file come from the caller (the daemon keeps them in memory,
+//! the eval harness has them), so scoring costs one pass over each segment's frames.
+
+use crate::index::{FileId, Segment};
+use crate::map::Map;
+
+/// The weight of the detour in the score ([`Scorer`]); chosen with `cargo bench --bench eval`.
+pub const DETOUR_WEIGHT: f32 = 1.0;
+
+/// The order of an answer.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Order {
+    /// Best score first (ties by file, start, end).
+    #[default]
+    Rank,
+    /// By (file, start, end), the paper's unranked set (scores still given).
+    File,
+}
+
+/// A segment with its score (lower is closer).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Scored {
+    pub segment: Segment,
+    pub score: f32,
+}
+
+/// Scores segments found for one sequence of keys on one map.
+#[derive(Clone, Debug)]
+pub struct Scorer<'m> {
+    map: &'m Map,
+    /// Per collapsed key, its distance to every node, in units of d̃.
+    tables: Vec<Vec<f32>>,
+    /// d̃ (never 0).
+    unit: f32,
+    /// D / d̃: the path through the keys.
+    direct: f32,
+    detour_weight: f32,
+}
+
+impl<'m> Scorer<'m> {
+    /// A scorer for `keys` (consecutive equal keys collapse, as in the search) on `map`.
+    ///
+    /// # Panics
+    /// If a key is not a node of `map` (the search refuses those first).
+    pub fn new(map: &'m Map, keys: &[u32]) -> Scorer<'m> {
+        Self::with_weight(map, keys, DETOUR_WEIGHT)
+    }
+
+    /// [`Scorer::new`] with another detour weight (the eval harness sweeps it).
+    pub fn with_weight(map: &'m Map, keys: &[u32], detour_weight: f32) -> Scorer<'m> {
+        let mut collapsed: Vec<u32> = Vec::with_capacity(keys.len());
+        for &k in keys {
+            if collapsed.last() != Some(&k) {
+                collapsed.push(k);
+            }
+        }
+        let d = map.median_neighbour_distance();
+        let unit = if d > 0.0 { d } else { 1.0 };
+        let tables = collapsed
+            .iter()
+            .map(|&k| {
+                let key = map.node(k as usize);
+                (0..map.len())
+                    .map(|n| distance(key, map.node(n)) / unit)
+                    .collect()
+            })
+            .collect();
+        let direct = collapsed
+            .windows(2)
+            .map(|w| distance(map.node(w[0] as usize), map.node(w[1] as usize)) / unit)
+            .sum();
+        Scorer {
+            map,
+            tables,
+            unit,
+            direct,
+            detour_weight,
+        }
+    }
+
+    /// The score of frames `start..=end` of a file whose per-frame nodes are `nodes`; a segment
+    /// outside `nodes` (a file that changed under the caller) scores `f32::INFINITY`.
+    pub fn score(&self, nodes: &[u32], start: u32, end: u32) -> f32 {
+        let Some(frames) = nodes.get(start as usize..=end as usize) else {
+            return f32::INFINITY;
+        };
+        let m = self.tables.len();
+        let first = self.tables[0][frames[0] as usize];
+        let mut fit = first;
+        if m > 1 {
+            fit += self.tables[m - 1][frames[frames.len() - 1] as usize];
+        }
+        for table in self.tables.get(1..m.saturating_sub(1)).unwrap_or(&[]) {
+            let best = frames
+                .iter()
+                .map(|&n| table[n as usize])
+                .fold(f32::INFINITY, f32::min);
+            fit += best;
+        }
+        fit /= m as f32;
+        let mut path = 0.0f32;
+        for w in frames.windows(2) {
+            if w[0] != w[1] {
+                path += distance(self.map.node(w[0] as usize), self.map.node(w[1] as usize))
+                    / self.unit;
+            }
+        }
+        let detour = (path - self.direct).max(0.0) / (self.direct + 1.0);
+        fit + self.detour_weight * detour
+    }
+
+    /// Scores `segments`, looking up each file's nodes with `nodes_of` (a file without
+    /// nodes scores `f32::INFINITY`).
+    pub fn score_all<'a>(
+        &self,
+        segments: &[Segment],
+        nodes_of: impl Fn(FileId) -> Option<&'a [u32]>,
+    ) -> Vec<Scored> {
+        let mut out = Vec::with_capacity(segments.len());
+        let mut cached: Option<(FileId, Option<&'a [u32]>)> = None;
+        for &segment in segments {
+            let nodes = match cached {
+                Some((f, n)) if f == segment.file => n,
+                _ => {
+                    let n = nodes_of(segment.file);
+                    cached = Some((segment.file, n));
+                    n
+                }
+            };
+            let score = nodes.map_or(f32::INFINITY, |n| self.score(n, segment.start, segment.end));
+            out.push(Scored { segment, score });
+        }
+        out
+    }
+}
+
+/// Puts the best `limit` of `scored` first in `order` and drops the rest: for [`Order::Rank`]
+/// by score (ties by file, start, end), for [`Order::File`] the first `limit` by
+/// (file, start, end). Selects before sorting, so a small limit over many segments is cheap.
+pub fn best(scored: &mut Vec<Scored>, order: Order, limit: usize) {
+    let by_file = |a: &Scored, b: &Scored| a.segment.cmp(&b.segment);
+    let by_rank = |a: &Scored, b: &Scored| {
+        a.score
+            .total_cmp(&b.score)
+            .then_with(|| a.segment.cmp(&b.segment))
+    };
+    let cmp: &dyn Fn(&Scored, &Scored) -> std::cmp::Ordering = match order {
+        Order::Rank => &by_rank,
+        Order::File => &by_file,
+    };
+    if limit == 0 {
+        scored.clear();
+        return;
+    }
+    if limit < scored.len() {
+        scored.select_nth_unstable_by(limit - 1, cmp);
+        scored.truncate(limit);
+    }
+    scored.sort_unstable_by(cmp);
+}
+
+/// Euclidean distance of two model vectors in f32 (ranking needs no more precision).
+fn distance(a: &[f32], b: &[f32]) -> f32 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum::<f32>()
+        .sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Nodes on a line at 0, 1, 2, ..: d̃ = 1.
+    fn line(n: usize) -> Map {
+        Map {
+            nx: n,
+            ny: 1,
+            dim: 1,
+            nodes: (0..n).map(|i| i as f32).collect(),
+        }
+    }
+
+    fn seg(file: FileId, start: u32, end: u32) -> Segment {
+        Segment { file, start, end }
+    }
+
+    #[test]
+    fn direct_path_scores_zero_and_detours_cost() {
+        let map = line(6);
+        let s = Scorer::new(&map, &[1, 1, 3]);
+        // 1 → 2 → 3: the direct path, exact keys.
+        assert_eq!(s.score(&[1, 1, 2, 3], 0, 3), 0.0);
+        // 1 → 5 → 3: path 4 + 2 = 6 against D = 2: detour (6 − 2) / 3.
+        let wander = s.score(&[1, 5, 3], 0, 2);
+        assert!((wander - 4.0 / 3.0).abs() < 1e-6, "{wander}");
+        // Starting one node off the key: fit (1 + 0) / 2, path 3 against 2.
+        let off = s.score(&[0, 1, 2, 3], 0, 3);
+        assert!((off - (0.5 + 1.0 / 3.0)).abs() < 1e-6, "{off}");
+        assert!(s.score(&[1, 3], 0, 5).is_infinite());
+        // One key: the run's own node, no path.
+        let one = Scorer::new(&map, &[2]);
+        assert_eq!(one.score(&[2, 2, 2], 0, 2), 0.0);
+        assert_eq!(one.score(&[3], 0, 0), 1.0);
+    }
+
+    #[test]
+    fn middle_keys_take_their_nearest_frame() {
+        let map = line(8);
+        let s = Scorer::with_weight(&map, &[0, 4, 2], 0.0);
+        // Middle key 4: nearest frame node 3 → fit (0 + 1 + 0) / 3.
+        let got = s.score(&[0, 3, 2], 0, 2);
+        assert!((got - 1.0 / 3.0).abs() < 1e-6, "{got}");
+    }
+
+    #[test]
+    fn best_ranks_selects_and_keeps_file_order_on_request() {
+        let scored = |v: &[(u32, f32)]| -> Vec<Scored> {
+            v.iter()
+                .map(|&(f, score)| Scored {
+                    segment: seg(f, 0, 1),
+                    score,
+                })
+                .collect()
+        };
+        let all = scored(&[(0, 2.0), (1, 0.5), (2, 1.0), (3, 0.5), (4, 3.0)]);
+        let mut v = all.clone();
+        best(&mut v, Order::Rank, 3);
+        let files: Vec<u32> = v.iter().map(|s| s.segment.file).collect();
+        assert_eq!(files, vec![1, 3, 2]);
+        let mut v = all.clone();
+        best(&mut v, Order::Rank, 99);
+        assert_eq!(v.len(), 5);
+        assert_eq!(v[4].segment.file, 4);
+        let mut v = all.clone();
+        v.reverse();
+        best(&mut v, Order::File, 2);
+        let files: Vec<u32> = v.iter().map(|s| s.segment.file).collect();
+        assert_eq!(files, vec![0, 1]);
+        let mut v = all;
+        best(&mut v, Order::Rank, 0);
+        assert!(v.is_empty());
+    }
+
+    #[test]
+    fn score_all_looks_files_up_once_per_run_of_segments() {
+        let map = line(4);
+        let s = Scorer::new(&map, &[0, 2]);
+        let a: Vec<u32> = vec![0, 1, 2, 3];
+        let segments = [seg(0, 0, 2), seg(0, 0, 3), seg(7, 0, 1)];
+        let calls = std::cell::Cell::new(0);
+        let got = s.score_all(&segments, |f| {
+            calls.set(calls.get() + 1);
+            (f == 0).then_some(a.as_slice())
+        });
+        assert_eq!(calls.get(), 2);
+        assert_eq!(got[0].score, 0.0);
+        // Ends on 3, one off key 2: fit 0.5; path 3 against 2: detour 1 / 3.
+        assert!((got[1].score - (0.5 + 1.0 / 3.0)).abs() < 1e-6);
+        assert!(got[2].score.is_infinite());
+    }
+}

@@ -1,0 +1,339 @@
+//! Query by example clip (issue 13): the key sequence of a clip from its path over the map,
+//! and the speed-tolerant distance that re-ranks the candidate segments.
+//!
+//! A clip's keys are the nodes of its frames at evenly spaced positions (first, …, last;
+//! [`LIKE_KEYS`] of them, consecutive equal ones collapsed): the paper's search with those keys
+//! and a widened T ([`LIKE_T_STEPS`] steps of [`crate::index::t_step`]) gives the candidates,
+//! whose boundaries are still the paper's. Each candidate is then scored by banded dynamic
+//! time warping between the clip's posture vectors and the segment's: both resampled to
+//! [`DTW_LEN`] frames (so a walk at another speed lines up), warped within a band of
+//! [`DTW_BAND`] frames, and the mean Euclidean distance along the best path taken, in units of
+//! the map's median neighbour distance d̃ (lower is closer, as every score).
+
+use crate::index::{self, FileId, Index, Query, SearchError, Segment};
+use crate::map::Map;
+use crate::rank::{self, Order, Scored, Scorer};
+
+/// Keys taken from a clip.
+pub const LIKE_KEYS: usize = 3;
+/// T of a clip's key search, in steps of [`crate::index::t_step`].
+pub const LIKE_T_STEPS: f32 = 1.0;
+/// Candidates (best by the key score) re-ranked by DTW.
+pub const LIKE_CANDIDATES: usize = 300;
+/// Frames both sequences are resampled to before warping.
+pub const DTW_LEN: usize = 32;
+/// The warping band's half width, in resampled frames.
+pub const DTW_BAND: usize = 6;
+
+/// The clip's keys: the nodes of `count` evenly spaced frames of `nodes` (the clip's frames),
+/// consecutive equal ones collapsed; empty for an empty clip.
+pub fn clip_keys(nodes: &[u32], count: usize) -> Vec<u32> {
+    let mut keys: Vec<u32> = Vec::with_capacity(count);
+    if nodes.is_empty() || count == 0 {
+        return keys;
+    }
+    let last = nodes.len() - 1;
+    for i in 0..count {
+        let at = if count == 1 {
+            last / 2
+        } else {
+            (i * last + (count - 1) / 2) / (count - 1)
+        };
+        let node = nodes[at];
+        if keys.last() != Some(&node) {
+            keys.push(node);
+        }
+    }
+    keys
+}
+
+/// Frames `start..=end` of `vectors` (frame-major, `dim` floats each) resampled to `len`
+/// frames by linear interpolation; `None` when the frames are not all there.
+pub fn resample(vectors: &[f32], dim: usize, start: u32, end: u32, len: usize) -> Option<Vec<f32>> {
+    let (start, end) = (start as usize, end as usize);
+    if dim == 0 || start > end || (end + 1) * dim > vectors.len() || len == 0 {
+        return None;
+    }
+    let mut out = Vec::with_capacity(len * dim);
+    let span = (end - start) as f32;
+    for i in 0..len {
+        let t = if len == 1 {
+            0.0
+        } else {
+            span * i as f32 / (len - 1) as f32
+        };
+        let lo = start + t.floor() as usize;
+        let hi = (lo + 1).min(end);
+        let w = t - t.floor();
+        let a = &vectors[lo * dim..(lo + 1) * dim];
+        let b = &vectors[hi * dim..(hi + 1) * dim];
+        out.extend(a.iter().zip(b).map(|(x, y)| x + (y - x) * w));
+    }
+    Some(out)
+}
+
+/// Banded DTW between two sequences of equal length `n` (frame-major, `dim` floats each):
+/// the mean Euclidean frame distance along the cheapest monotone path from the first frames
+/// to the last that stays within `band` frames of the diagonal.
+///
+/// # Panics
+/// If the sequences' lengths differ or are not a multiple of `dim`.
+pub fn dtw(a: &[f32], b: &[f32], dim: usize, band: usize) -> f32 {
+    assert_eq!(a.len(), b.len(), "DTW of sequences of different lengths");
+    assert!(
+        dim > 0 && a.len().is_multiple_of(dim),
+        "DTW of a partial frame"
+    );
+    let n = a.len() / dim;
+    if n == 0 {
+        return 0.0;
+    }
+    let cost = |i: usize, j: usize| -> f32 {
+        a[i * dim..(i + 1) * dim]
+            .iter()
+            .zip(&b[j * dim..(j + 1) * dim])
+            .map(|(x, y)| (x - y) * (x - y))
+            .sum::<f32>()
+            .sqrt()
+    };
+    // (total cost, path length) per cell; rows kept two at a time.
+    let inf = (f32::INFINITY, 0u32);
+    let mut prev = vec![inf; n];
+    let mut row = vec![inf; n];
+    for i in 0..n {
+        row.fill(inf);
+        let lo = i.saturating_sub(band);
+        let hi = (i + band).min(n - 1);
+        for j in lo..=hi {
+            let c = cost(i, j);
+            let best = if i == 0 && j == 0 {
+                (0.0, 0)
+            } else {
+                let mut best = inf;
+                let mut take = |cand: (f32, u32)| {
+                    if cand.0 < best.0 {
+                        best = cand;
+                    }
+                };
+                if i > 0 {
+                    take(prev[j]);
+                    if j > 0 {
+                        take(prev[j - 1]);
+                    }
+                }
+                if j > 0 {
+                    take(row[j - 1]);
+                }
+                best
+            };
+            row[j] = (best.0 + c, best.1 + 1);
+        }
+        std::mem::swap(&mut prev, &mut row);
+    }
+    let (total, steps) = prev[n - 1];
+    total / steps as f32
+}
+
+/// How a clip becomes candidates: keys taken, T in steps, candidates kept for DTW.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LikeParams {
+    pub keys: usize,
+    pub t_steps: f32,
+    pub candidates: usize,
+}
+
+impl Default for LikeParams {
+    fn default() -> Self {
+        LikeParams {
+            keys: LIKE_KEYS,
+            t_steps: LIKE_T_STEPS,
+            candidates: LIKE_CANDIDATES,
+        }
+    }
+}
+
+/// The candidates of a clip query before DTW.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Candidates {
+    /// The best `params.candidates` by the key score, best first.
+    pub best: Vec<Scored>,
+    /// Segments found (after `allow`), and their distinct files.
+    pub total: usize,
+    pub files: usize,
+    /// The expanded node sets of the clip's keys.
+    pub expanded: Vec<Vec<u32>>,
+}
+
+/// The paper's search for a clip whose frames map to `clip_nodes`: keys from
+/// [`clip_keys`], T = `params.t_steps` × [`index::t_step`], only files `allow` passes (asked
+/// once per file), scored by [`Scorer`] and cut to the best `params.candidates`.
+pub fn candidates<'a>(
+    idx: &Index,
+    map: &Map,
+    clip_nodes: &[u32],
+    params: &LikeParams,
+    allow: impl Fn(FileId) -> bool,
+    nodes_of: impl Fn(FileId) -> Option<&'a [u32]>,
+) -> Result<Candidates, SearchError> {
+    let keys = clip_keys(clip_nodes, params.keys.max(1));
+    let t = index::t_step(map) * params.t_steps;
+    let query = Query::new(keys.clone(), t, None)?;
+    let r = index::search(idx, map, &query)?;
+    let mut last: Option<(FileId, bool)> = None;
+    let segments: Vec<Segment> = r
+        .segments
+        .into_iter()
+        .filter(|seg| match last {
+            Some((f, keep)) if f == seg.file => keep,
+            _ => {
+                let keep = allow(seg.file);
+                last = Some((seg.file, keep));
+                keep
+            }
+        })
+        .collect();
+    let mut files = 0;
+    let mut prev = None;
+    for seg in &segments {
+        if prev != Some(seg.file) {
+            files += 1;
+            prev = Some(seg.file);
+        }
+    }
+    let scorer = Scorer::new(map, &keys);
+    let mut best = scorer.score_all(&segments, nodes_of);
+    rank::best(&mut best, Order::Rank, params.candidates);
+    Ok(Candidates {
+        best,
+        total: segments.len(),
+        files,
+        expanded: r.expanded,
+    })
+}
+
+/// Replaces every candidate's score by its DTW distance to the clip ([`dtw_scores`]) and
+/// keeps the best `limit` in `order`.
+pub fn rerank<'a>(
+    clip: &[f32],
+    dim: usize,
+    unit: f32,
+    scored: &mut Vec<Scored>,
+    order: Order,
+    limit: usize,
+    vectors_of: impl Fn(FileId) -> Option<&'a [f32]>,
+) {
+    let cands: Vec<Candidate> = scored
+        .iter()
+        .map(|c| Candidate {
+            file: c.segment.file,
+            start: c.segment.start,
+            end: c.segment.end,
+        })
+        .collect();
+    for (c, score) in scored
+        .iter_mut()
+        .zip(dtw_scores(clip, dim, unit, &cands, vectors_of))
+    {
+        c.score = score;
+    }
+    rank::best(scored, order, limit);
+}
+
+/// A candidate segment with the file it lies in.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Candidate {
+    pub file: FileId,
+    pub start: u32,
+    pub end: u32,
+}
+
+/// The DTW score of every candidate against the clip (`clip` as [`resample`] gives it),
+/// in units of `unit` (d̃); `vectors_of` gives a file's posture vectors (frame-major, `dim`
+/// floats each). A candidate whose frames are missing scores `f32::INFINITY`.
+pub fn dtw_scores<'a>(
+    clip: &[f32],
+    dim: usize,
+    unit: f32,
+    candidates: &[Candidate],
+    vectors_of: impl Fn(FileId) -> Option<&'a [f32]>,
+) -> Vec<f32> {
+    let len = clip.len() / dim.max(1);
+    let unit = if unit > 0.0 { unit } else { 1.0 };
+    candidates
+        .iter()
+        .map(|c| {
+            vectors_of(c.file)
+                .and_then(|v| resample(v, dim, c.start, c.end, len))
+                .map_or(f32::INFINITY, |seq| dtw(clip, &seq, dim, DTW_BAND) / unit)
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn keys_from_evenly_spaced_frames() {
+        assert_eq!(clip_keys(&[5, 5, 6, 7, 7, 8, 9], 3), vec![5, 7, 9]);
+        assert_eq!(clip_keys(&[5, 5, 5, 5], 3), vec![5]);
+        assert_eq!(clip_keys(&[1, 2], 3), vec![1, 2]);
+        assert_eq!(clip_keys(&[4, 1, 2], 1), vec![1]);
+        assert!(clip_keys(&[], 3).is_empty());
+    }
+
+    #[test]
+    fn resampling_interpolates_and_refuses_missing_frames() {
+        let v = [0.0, 10.0, 1.0, 11.0, 2.0, 12.0]; // 3 frames of 2
+        assert_eq!(
+            resample(&v, 2, 0, 2, 5).unwrap(),
+            vec![0.0, 10.0, 0.5, 10.5, 1.0, 11.0, 1.5, 11.5, 2.0, 12.0]
+        );
+        assert_eq!(
+            resample(&v, 2, 1, 1, 2).unwrap(),
+            vec![1.0, 11.0, 1.0, 11.0]
+        );
+        assert!(resample(&v, 2, 1, 3, 4).is_none());
+        assert!(resample(&v, 2, 2, 1, 4).is_none());
+    }
+
+    #[test]
+    fn dtw_forgives_a_shift_in_time_that_plain_distance_does_not() {
+        // A ramp and the same ramp two frames late (held at the start).
+        let a: Vec<f32> = (0..16).map(|i| i as f32).collect();
+        let b: Vec<f32> = (0..16).map(|i| (i as f32 - 2.0).max(0.0)).collect();
+        let plain: f32 = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).sum::<f32>() / 16.0;
+        let warped = dtw(&a, &b, 1, 3);
+        assert!(warped < plain / 3.0, "warped {warped}, plain {plain}");
+        assert_eq!(dtw(&a, &a, 1, 3), 0.0);
+        // A band of 0 is the plain mean distance.
+        assert!((dtw(&a, &b, 1, 0) - plain).abs() < 1e-6);
+    }
+
+    #[test]
+    fn scores_in_units_and_missing_files() {
+        let clip = resample(&[0.0, 1.0, 2.0], 1, 0, 2, 8).unwrap();
+        let other = [0.0, 0.0, 1.0, 2.0, 9.0];
+        let cands = [
+            Candidate {
+                file: 1,
+                start: 1,
+                end: 3,
+            },
+            Candidate {
+                file: 1,
+                start: 2,
+                end: 4,
+            },
+            Candidate {
+                file: 2,
+                start: 0,
+                end: 1,
+            },
+        ];
+        let s = dtw_scores(&clip, 1, 0.5, &cands, |f| (f == 1).then_some(&other[..]));
+        assert_eq!(s[0], 0.0);
+        assert!(s[1] > 1.0);
+        assert!(s[2].is_infinite());
+    }
+}

@@ -5,7 +5,7 @@
 pub use motionmap_proto::json::*;
 
 use motionmap_proto::{
-    Event, FileInfo, Grid, LocateReply, RetrainProgress, SearchReply, StatusReply, event,
+    Event, FileInfo, Grid, LocateReply, MapReply, RetrainProgress, SearchReply, StatusReply, event,
 };
 
 fn plural(n: u64, one: &str, many: &str) -> String {
@@ -38,6 +38,18 @@ pub fn status_text(status: &StatusReply) -> String {
     }
     if !status.version.is_empty() {
         rows.push(("version", status.version.clone()));
+    }
+    if !status.archive_error.is_empty() {
+        rows.push((
+            "folder",
+            format!(
+                "unavailable: {} (serving the index as it was)",
+                status.archive_error
+            ),
+        ));
+    }
+    if !status.store_error.is_empty() {
+        rows.push(("db error", status.store_error.clone()));
     }
     rows.push((
         "files",
@@ -145,6 +157,32 @@ pub fn search_text(reply: &SearchReply) -> String {
     out
 }
 
+/// `clusters`: one line per level, overview first, with its cluster count and icons.
+pub fn clusters_text(map: &MapReply) -> String {
+    let (nx, ny) = map.grid.as_ref().map_or((0, 0), |g| (g.nx, g.ny));
+    let mut out = format!(
+        "generation {}: {nx} × {ny} map, {}\n",
+        map.generation,
+        plural(map.levels.len() as u64, "level", "levels")
+    );
+    let last = map.levels.len().saturating_sub(1);
+    for (i, level) in map.levels.iter().enumerate() {
+        let what = match i {
+            0 if last == 0 => " (overview, the paper's)",
+            0 => " (overview)",
+            i if i == last => " (the paper's)",
+            _ => "",
+        };
+        let icons: Vec<String> = level.icons.iter().map(u32::to_string).collect();
+        out.push_str(&format!(
+            "level {i}{what}: {}, icons {}\n",
+            plural(u64::from(level.clusters), "cluster", "clusters"),
+            icons.join(",")
+        ));
+    }
+    out
+}
+
 /// `locate`: `generation G: node N (x X, y Y)`.
 pub fn locate_text(reply: &LocateReply) -> String {
     format!(
@@ -232,6 +270,7 @@ mod tests {
             training: false,
             archive: "/takes".into(),
             version: "0.1.0".into(),
+            ..Default::default()
         }
     }
 

@@ -49,6 +49,15 @@ pub fn grid_json(grid: Option<&Grid>) -> Value {
     json!({ "nx": nx, "ny": ny })
 }
 
+/// `null` for an empty string.
+fn none_if_empty(s: &str) -> Value {
+    if s.is_empty() {
+        Value::Null
+    } else {
+        Value::String(s.to_string())
+    }
+}
+
 /// `status --json`.
 pub fn status_json(status: &StatusReply) -> Value {
     json!({
@@ -63,6 +72,9 @@ pub fn status_json(status: &StatusReply) -> Value {
         "training": status.training,
         "archive": status.archive,
         "version": status.version,
+        "archive_state": if status.archive_state.is_empty() { "ok" } else { status.archive_state.as_str() },
+        "archive_error": none_if_empty(&status.archive_error),
+        "store_error": none_if_empty(&status.store_error),
     })
 }
 
@@ -165,6 +177,24 @@ pub fn map_json(m: &MapReply) -> Value {
         "samples": m.samples,
         "neighbour_distance": f32_value(m.neighbour_distance),
         "t_step": f32_value(m.t_step),
+        "levels": levels_json(m),
+    })
+}
+
+/// The cluster levels, overview first: `[{clusters, labels: [per node], icons: [per cluster]}]`.
+pub fn levels_json(m: &MapReply) -> Value {
+    m.levels
+        .iter()
+        .map(|l| json!({"clusters": l.clusters, "labels": l.labels, "icons": l.icons}))
+        .collect()
+}
+
+/// `motionmap clusters --json`: `{generation, grid: {nx, ny}, levels: [...]}`.
+pub fn clusters_json(m: &MapReply) -> Value {
+    json!({
+        "generation": m.generation,
+        "grid": grid_json(m.grid.as_ref()),
+        "levels": levels_json(m),
     })
 }
 

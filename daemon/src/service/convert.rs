@@ -33,6 +33,14 @@ pub fn status(s: &Status, root: &Path) -> pb::StatusReply {
         training: s.training.is_some(),
         archive: root.display().to_string(),
         version: env!("CARGO_PKG_VERSION").into(),
+        archive_state: if s.archive_error.is_some() {
+            "unavailable"
+        } else {
+            "ok"
+        }
+        .into(),
+        archive_error: s.archive_error.clone().unwrap_or_default(),
+        store_error: s.store_error.clone().unwrap_or_default(),
     }
 }
 
@@ -80,6 +88,15 @@ pub fn map(v: &MapView) -> pb::MapReply {
         samples: g.samples,
         neighbour_distance: v.neighbour_distance,
         t_step: v.t_step,
+        levels: v
+            .levels
+            .iter()
+            .map(|l| pb::ClusterLevel {
+                clusters: l.n_clusters() as u32,
+                labels: l.labels.clone(),
+                icons: l.icons.clone(),
+            })
+            .collect(),
     }
 }
 

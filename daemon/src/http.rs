@@ -34,6 +34,7 @@
 //! browser.
 
 use crate::archive::Archive;
+use crate::auth::Caller;
 use crate::error::{Error, off_thread};
 use crate::request::{self, Export, Icon, Like, MapPicture, Order, Page, Search, Trajectory};
 use crate::service::convert;
@@ -115,6 +116,8 @@ pub fn http_status(e: &Error) -> StatusCode {
         | Error::Changed(_)
         | Error::Busy(_) => StatusCode::CONFLICT,
         Error::Unavailable(_) => StatusCode::SERVICE_UNAVAILABLE,
+        Error::PermissionDenied(_) => StatusCode::FORBIDDEN,
+        Error::TooMuchWork(_) => StatusCode::TOO_MANY_REQUESTS,
         Error::Store(_) | Error::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
     }
 }
@@ -315,14 +318,24 @@ fn not_modified(headers: &HeaderMap, etag: &Option<String>) -> Option<Response> 
     })
 }
 
-/// `walk_12-80.bvh` for frames 12..=80 of `dir/walk.bvh`: the take's name, ASCII-safe.
+/// `walk_12-80.bvh` for frames 12..=80 of `dir/walk.bvh`: the take's name, ASCII-safe
+/// (`a_Take_2_12-80.bvh` for the stack `Take 2` of `dir/a.fbx`).
 pub fn export_filename(file: &str, start: u32, end: u32) -> String {
+    let (file, stack) = motionmap_engine::take::split_key(file);
     let base = file.rsplit(['/', '\\']).next().unwrap_or(file);
     let stem = match base.len().checked_sub(4) {
-        Some(cut) if base.is_char_boundary(cut) && base[cut..].eq_ignore_ascii_case(".bvh") => {
+        Some(cut)
+            if base.is_char_boundary(cut)
+                && (base[cut..].eq_ignore_ascii_case(".bvh")
+                    || base[cut..].eq_ignore_ascii_case(".fbx")) =>
+        {
             &base[..cut]
         }
         _ => base,
+    };
+    let stem = match stack {
+        Some(s) => format!("{stem}_{s}"),
+        None => stem.to_string(),
     };
     let safe: String = stem
         .chars()
@@ -370,10 +383,25 @@ async fn run<T: Send + 'static>(
     Ok(off_thread(move || f(&a)).await?)
 }
 
-async fn status(State(a): State<Shared>, p: Params) -> ApiResult {
+/// `/api/status`, plus (issue 16) `token` and `role` of the caller (`null` on a server
+/// without tokens, where everyone may do everything): the page hides what the role may
+/// not do.
+async fn status(
+    State(a): State<Shared>,
+    caller: Option<axum::Extension<Caller>>,
+    p: Params,
+) -> ApiResult {
     p.only(&[])?;
     let reply = convert::status(&a.status(), a.root());
-    Ok(json_response(json::status_json(&reply)))
+    let mut v = json::status_json(&reply);
+    let c = caller.map(|c| c.0);
+    v["token"] = c
+        .as_ref()
+        .map_or(Value::Null, |c| Value::from(c.name.clone()));
+    v["role"] = c
+        .as_ref()
+        .map_or(Value::Null, |c| Value::from(c.role.name()));
+    Ok(json_response(v))
 }
 
 async fn map(State(a): State<Shared>, p: Params) -> ApiResult {
@@ -511,7 +539,8 @@ async fn search(State(a): State<Shared>, p: Params) -> ApiResult {
         (offset + limit).clamp(1, SEARCH_MAX),
     )?
     .narrowed(order_of(&p)?, &globs_of(&p))?;
-    let reply = convert::found(a.search(&search)?);
+    let asked = search.clone();
+    let reply = convert::found(run(&a, move |a| a.search(&asked)).await?);
     let mut body = json::search_json(&page_of(reply, offset, limit));
     body["keys"] = json!(search.query.keys());
     body["threshold"] = json!(search.query.threshold());
@@ -585,13 +614,19 @@ fn globs_of(p: &Params) -> Vec<String> {
         .unwrap_or_default()
 }
 
-async fn export(State(a): State<Shared>, p: Params) -> ApiResult {
+async fn export(
+    State(a): State<Shared>,
+    caller: Option<axum::Extension<Caller>>,
+    p: Params,
+) -> ApiResult {
     p.only(&["file", "start", "end"])?;
     let export = Export::new(
         p.required("file")?,
         p.required_u32("start")?,
         p.required_u32("end")?,
     )?;
+    let who = crate::auth::caller_name(caller.as_ref().map(|c| &c.0)).to_string();
+    tracing::info!(token = %who, file = %export.file, start = export.start, end = export.end, "export (web)");
     let disposition = format!(
         "attachment; filename=\"{}\"",
         export_filename(&export.file, export.start, export.end)
@@ -617,6 +652,11 @@ mod tests {
         assert_eq!(export_filename("a/b/\"x\".bvh", 1, 2), "_x__1-2.bvh");
         assert_eq!(export_filename("ü.bvh", 1, 2), "segment_1-2.bvh");
         assert_eq!(export_filename("noext", 3, 4), "noext_3-4.bvh");
+        assert_eq!(export_filename("x/a.FBX", 3, 4), "a_3-4.bvh");
+        assert_eq!(
+            export_filename("x/a.fbx#Armature|walk/1", 3, 4),
+            "a_Armature_walk_1_3-4.bvh"
+        );
     }
 
     #[test]

@@ -10,6 +10,7 @@ pub mod config;
 pub mod error;
 pub mod glob;
 pub mod http;
+pub mod idle;
 pub mod request;
 pub mod service;
 pub mod store;

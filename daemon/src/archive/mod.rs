@@ -7,6 +7,7 @@
 //! apply; `writer` serialises changes (the sample set, file ids, the store's write side), so
 //! a retrain trains without blocking indexing and swaps its generation in atomically.
 
+mod budget;
 mod disk;
 mod pictures;
 mod query;
@@ -15,6 +16,7 @@ mod root;
 mod state;
 mod sync;
 
+pub use budget::{DEFAULT_SEARCH_BUDGET, HEAVY_AT_ONCE, HEAVY_WORK};
 pub use disk::{WRITE_GRACE, content_hash};
 pub use query::{Found, FoundSegment};
 pub use retrain::Progress;
@@ -22,13 +24,13 @@ pub use root::{DEFAULT_EMPTY_GRACE, ROOT_CHECK, RootCheck};
 pub use state::{Generation, Serving};
 
 use crate::error::{Error, Result};
-use crate::request::{Export, Page};
+use crate::request::{Export, Page, Search};
 use crate::store::{FileRecord, FileState, GenerationRecord, Store};
 use motionmap_engine::index::{self, Index};
 use motionmap_engine::levels::Level;
 use motionmap_engine::samples::{SampleSet, Source};
 use motionmap_engine::som::{self, Trainer};
-use motionmap_engine::{bvh, pose};
+use motionmap_engine::{pose, take};
 use state::Writer;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -141,6 +143,8 @@ pub struct Archive {
     /// Parses of recently seen contents, for copies.
     contents: Mutex<disk::ContentCache>,
     root_state: Mutex<root::RootState>,
+    search_budget: std::sync::atomic::AtomicU64,
+    heavy: budget::Heavy,
 }
 
 impl Archive {
@@ -193,6 +197,8 @@ impl Archive {
             stop: AtomicBool::new(false),
             contents: Mutex::default(),
             root_state: Mutex::new(root::RootState::default()),
+            search_budget: std::sync::atomic::AtomicU64::new(DEFAULT_SEARCH_BUDGET),
+            heavy: budget::Heavy::default(),
         }))
     }
 
@@ -335,6 +341,12 @@ impl Archive {
         })
     }
 
+    /// The paper's search, narrowed, scored and ranked ([`query`]), within the work budget
+    /// ([`budget`]).
+    pub fn search(&self, search: &Search) -> Result<Found> {
+        self.within_budget(search, || self.search_now(search))
+    }
+
     /// Nodes within `threshold` (validated by [`crate::request::threshold`]) of `node`.
     pub fn expand(&self, generation: u64, node: u32, threshold: f32) -> Result<Vec<u32>> {
         let s = self.serving();
@@ -357,7 +369,8 @@ impl Archive {
         })
     }
 
-    /// A segment of a take as a standalone BVH.
+    /// A segment of a take as a standalone BVH (an FBX take's written from its skeleton, at
+    /// its rate).
     pub fn export(&self, export: &Export) -> Result<Vec<u8>> {
         let Export { file, start, end } = export;
         let record = self.serving().file(file)?.clone();
@@ -373,14 +386,14 @@ impl Archive {
                 record.frames.saturating_sub(1)
             )));
         }
-        let abs = self.root.join(file);
+        let abs = self.root.join(take::file_of(file));
         let bytes = std::fs::read(&abs)
             .map_err(|e| Error::Unavailable(format!("{}: {e}", abs.display())))?;
         if content_hash(&bytes) != record.hash {
             return Err(Error::Changed(file.clone()));
         }
-        bvh::cut(&bytes, *start as usize, *end as usize)
-            .map_err(|e| Error::Unavailable(e.in_file(file.as_str()).to_string()))
+        take::cut(file, &bytes, *start as usize, *end as usize)
+            .map_err(|e| Error::Unavailable(e.to_string()))
     }
 
     /// The stored posture vectors of a take.
@@ -431,7 +444,10 @@ mod tests {
         let Look::Read(prepared) = archive.look("a.bvh") else {
             panic!("a new take is read")
         };
-        assert!(matches!(prepared.parsed, Some(Ok((40, _, _)))));
+        assert!(matches!(
+            &prepared.parsed.as_deref(),
+            Some([(_, Ok((40, _, _)))])
+        ));
         // Rewritten (other length, later mtime) after the preparation.
         std::fs::write(&path, take_text(70)).unwrap();
         let f = std::fs::File::options().write(true).open(&path).unwrap();

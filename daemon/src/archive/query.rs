@@ -37,7 +37,7 @@ pub struct FoundSegment {
 impl Archive {
     /// The paper's search on the serving generation, narrowed to the request's takes,
     /// scored, and the best `limit` returned in the request's order.
-    pub fn search(&self, search: &Search) -> Result<Found> {
+    pub(super) fn search_now(&self, search: &Search) -> Result<Found> {
         let s = self.serving();
         let g = s.generation_checked(search.generation)?;
         let r = index::search(&g.index, g.map(), &search.query)?;

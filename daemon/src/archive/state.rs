@@ -9,6 +9,7 @@ use motionmap_engine::index::Index;
 use motionmap_engine::levels::{self, Level};
 use motionmap_engine::map::Map;
 use motionmap_engine::samples::SampleSet;
+use motionmap_engine::take;
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::sync::Arc;
 
@@ -127,6 +128,26 @@ impl Serving {
         Ok((g, nodes))
     }
 
+    /// The records of every take of the file `file` (its own path, or `file#STACK`), in key
+    /// order.
+    pub fn records_of(&self, file: &str) -> Vec<FileRecord> {
+        let mut out: Vec<FileRecord> = self.files.get(file).into_iter().cloned().collect();
+        let prefix = format!("{file}#");
+        out.extend(
+            self.files
+                .range(prefix.clone()..)
+                .take_while(|(k, _)| k.starts_with(&prefix))
+                .filter(|(k, _)| take::file_of(k) == file)
+                .map(|(_, r)| r.clone()),
+        );
+        out
+    }
+
+    /// Whether the store knows any take of the file `file`.
+    pub fn has_file(&self, file: &str) -> bool {
+        !self.records_of(file).is_empty()
+    }
+
     /// Puts a take's record in place (new, changed or renamed).
     pub fn put_file(&mut self, record: FileRecord) {
         self.pending.remove(&record.path);
@@ -158,18 +179,22 @@ impl Serving {
     /// the first (every frame of a copy is within ε of what its original left) and land on
     /// the same nodes.
     pub fn distinct_indexed(&self) -> Distinct {
-        let mut first: HashMap<(u64, u64, u32), u32> = HashMap::new();
+        // The stacks of one file share its hash and size: the stack tells them apart.
+        let mut first: HashMap<(u64, u64, u32, Option<&str>), u32> = HashMap::new();
         let mut d = Distinct::default();
         for f in self
             .files
             .values()
             .filter(|f| f.state == FileState::Indexed)
         {
-            let rep = *first.entry((f.hash, f.size, f.frames)).or_insert_with(|| {
-                d.firsts.push(f.id);
-                d.frames += f.frames as usize;
-                f.id
-            });
+            let stack = take::split_key(&f.path).1;
+            let rep = *first
+                .entry((f.hash, f.size, f.frames, stack))
+                .or_insert_with(|| {
+                    d.firsts.push(f.id);
+                    d.frames += f.frames as usize;
+                    f.id
+                });
             d.all.push((f.id, rep));
         }
         d

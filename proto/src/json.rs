@@ -107,13 +107,13 @@ pub fn files_json(files: &[FileInfo]) -> Value {
     Value::Array(files.iter().map(file_json).collect())
 }
 
-/// `search --json`.
+/// `search --json`: segments in the answer's order (best first unless `--order file`).
 pub fn search_json(reply: &SearchReply) -> Value {
     let segments: Vec<Value> = reply
         .segments
         .iter()
         .map(|s| {
-            let mut v = json!({ "file": s.file, "start": s.start, "end": s.end });
+            let mut v = json!({ "file": s.file, "start": s.start, "end": s.end, "score": s.score });
             // Only a `mirror` search's segments found through the mirrored keys say so.
             if s.mirrored {
                 v["mirrored"] = json!(true);

@@ -14,8 +14,8 @@ use serde_json::Value;
 use motionmap_engine::som::Trainer;
 
 use motionmap_client::{
-    Client, DEFAULT_SERVER, RetrainProgress, RetrainRequest, SearchRequest, TrainerKind, View,
-    check_token, render, write_file_atomically,
+    Client, DEFAULT_SERVER, RetrainProgress, RetrainRequest, SearchLikeRequest, SearchRequest,
+    TrainerKind, View, check_token, render, write_file_atomically,
 };
 
 /// Find and cut motion-capture segments by posture: the client of motionmapd.
@@ -166,8 +166,8 @@ struct SearchArgs {
     #[arg(
         long,
         value_name = "ID[,ID...]",
-        required_unless_present = "at",
-        conflicts_with = "at",
+        required_unless_present_any = ["at", "like"],
+        conflicts_with_all = ["at", "like"],
         value_delimiter = ',',
         allow_negative_numbers = true,
         value_parser = parse_node
@@ -196,8 +196,42 @@ struct SearchArgs {
     #[arg(long, value_name = "G", allow_negative_numbers = true, value_parser = generation_number)]
     generation: Option<u64>,
     /// Also find the left-right mirrored motion (segments found only so are marked)
-    #[arg(long)]
+    #[arg(long, conflicts_with = "like")]
     mirror: bool,
+    /// Order of the segments: best score first, or the paper's unranked file order
+    #[arg(long, value_enum, default_value_t = OrderArg::Rank)]
+    order: OrderArg,
+    /// Only takes whose archive path matches GLOB (`*` within a folder, `**` across
+    /// folders; without `/` the file name); repeatable
+    #[arg(long = "files", value_name = "GLOB")]
+    files: Vec<String>,
+    /// Query by example: segments like frames --start..=--end of this take
+    #[arg(long, value_name = "FILE", requires_all = ["start", "end"], conflicts_with = "at")]
+    like: Option<String>,
+    /// First frame of the --like clip (from 0)
+    #[arg(long, value_name = "S", requires = "like", allow_negative_numbers = true, value_parser = whole)]
+    start: Option<u32>,
+    /// Last frame of the --like clip, included
+    #[arg(long, value_name = "E", requires = "like", allow_negative_numbers = true, value_parser = whole)]
+    end: Option<u32>,
+}
+
+/// `search --order`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum OrderArg {
+    /// Best score first
+    Rank,
+    /// By file, start, end
+    File,
+}
+
+impl OrderArg {
+    fn proto(self) -> i32 {
+        match self {
+            OrderArg::Rank => motionmap_client::Order::Rank as i32,
+            OrderArg::File => motionmap_client::Order::File as i32,
+        }
+    }
 }
 
 #[derive(Debug, Args)]
@@ -517,21 +551,36 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
             )
         }
         Command::Search(args) => {
-            let (mut g, mut keys) = (generation(args.generation), args.keys);
-            for (file, frame) in &args.at {
-                let located = client.locate(file, *frame).await?;
-                g = located.generation;
-                keys.push(located.node);
-            }
-            let request = SearchRequest {
-                generation: g,
-                keys,
-                threshold: args.threshold,
-                max_frames: args.max_frames.unwrap_or(0),
-                limit: args.limit.unwrap_or(0),
-                mirror: args.mirror,
+            let reply = if let Some(file) = args.like {
+                let request = SearchLikeRequest {
+                    generation: generation(args.generation),
+                    file,
+                    start: args.start.unwrap_or(0),
+                    end: args.end.unwrap_or(0),
+                    limit: args.limit.unwrap_or(0),
+                    files: args.files,
+                    order: args.order.proto(),
+                };
+                client.search_like(request).await?
+            } else {
+                let (mut g, mut keys) = (generation(args.generation), args.keys);
+                for (file, frame) in &args.at {
+                    let located = client.locate(file, *frame).await?;
+                    g = located.generation;
+                    keys.push(located.node);
+                }
+                let request = SearchRequest {
+                    generation: g,
+                    keys,
+                    threshold: args.threshold,
+                    max_frames: args.max_frames.unwrap_or(0),
+                    limit: args.limit.unwrap_or(0),
+                    order: args.order.proto(),
+                    files: args.files,
+                    mirror: args.mirror,
+                };
+                client.search(request).await?
             };
-            let reply = client.search(request).await?;
             emit_either(
                 json,
                 || render::search_json(&reply),

@@ -10,6 +10,7 @@
 mod budget;
 mod disk;
 mod pictures;
+mod query;
 mod retrain;
 mod root;
 mod state;
@@ -17,6 +18,7 @@ mod sync;
 
 pub use budget::{DEFAULT_SEARCH_BUDGET, HEAVY_AT_ONCE, HEAVY_WORK};
 pub use disk::{WRITE_GRACE, content_hash};
+pub use query::{Found, FoundSegment};
 pub use retrain::Progress;
 pub use root::{DEFAULT_EMPTY_GRACE, ROOT_CHECK, RootCheck};
 pub use state::{Generation, Serving};
@@ -27,7 +29,6 @@ use crate::request::{Export, Page, Search};
 use crate::store::{FileRecord, FileState, GenerationRecord, Store};
 use motionmap_engine::index::{self, Index};
 use motionmap_engine::levels::Level;
-use motionmap_engine::mirror;
 use motionmap_engine::rig::Aliases;
 use motionmap_engine::samples::{SampleSet, Source};
 use motionmap_engine::som::{self, Trainer};
@@ -108,19 +109,6 @@ pub enum Outcome {
     Unsettled,
     Removed,
     Ignored,
-}
-
-/// A search answer with file paths.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Found {
-    pub generation: u64,
-    pub files: usize,
-    pub total: usize,
-    pub segments: Vec<(String, u32, u32)>,
-    /// For each of `segments` in a mirror search: found only through the mirrored keys
-    /// (empty for a plain search).
-    pub mirrored: Vec<bool>,
-    pub expanded: Vec<Vec<u32>>,
 }
 
 /// The node of one frame.
@@ -409,38 +397,10 @@ impl Archive {
         })
     }
 
-    /// The paper's search, with file paths, within the work budget ([`budget`]).
+    /// The paper's search, narrowed, scored and ranked ([`query`]), within the work budget
+    /// ([`budget`]).
     pub fn search(&self, search: &Search) -> Result<Found> {
         self.within_budget(search, || self.search_now(search))
-    }
-
-    fn search_now(&self, search: &Search) -> Result<Found> {
-        let s = self.serving();
-        let g = s.generation_checked(search.generation)?;
-        let (r, mut mirrored) = if search.mirror {
-            let m = mirror::search_mirrored(&g.index, g.map(), &search.query)?;
-            (m.result, m.mirrored)
-        } else {
-            (index::search(&g.index, g.map(), &search.query)?, Vec::new())
-        };
-        mirrored.truncate(search.limit);
-        let segments = r
-            .segments
-            .iter()
-            .take(search.limit)
-            .map(|seg| {
-                let path = s.paths.get(&seg.file).cloned().unwrap_or_default();
-                (path, seg.start, seg.end)
-            })
-            .collect();
-        Ok(Found {
-            generation: g.id(),
-            files: r.files,
-            total: r.segments.len(),
-            segments,
-            mirrored,
-            expanded: r.expanded,
-        })
     }
 
     /// Nodes within `threshold` (validated by [`crate::request::threshold`]) of `node`.

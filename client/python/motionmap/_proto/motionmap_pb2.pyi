@@ -20,6 +20,11 @@ class View(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
     VIEW_SIDE: _ClassVar[View]
     VIEW_TOP: _ClassVar[View]
 
+class Order(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
+    __slots__ = ()
+    ORDER_RANK: _ClassVar[Order]
+    ORDER_FILE: _ClassVar[Order]
+
 class TrainerKind(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
     __slots__ = ()
     TRAINER_DEFAULT: _ClassVar[TrainerKind]
@@ -32,6 +37,8 @@ FILE_STATE_FAILED: FileState
 VIEW_FRONT: View
 VIEW_SIDE: View
 VIEW_TOP: View
+ORDER_RANK: Order
+ORDER_FILE: Order
 TRAINER_DEFAULT: TrainerKind
 TRAINER_ONLINE: TrainerKind
 TRAINER_BATCH: TrainerKind
@@ -273,32 +280,38 @@ class FileNodesReply(_message.Message):
     def __init__(self, generation: _Optional[int] = ..., file: _Optional[str] = ..., frames: _Optional[int] = ..., frame_time: _Optional[float] = ..., runs: _Optional[_Iterable[_Union[NodeRun, _Mapping]]] = ...) -> None: ...
 
 class SearchRequest(_message.Message):
-    __slots__ = ("generation", "keys", "threshold", "max_frames", "limit", "mirror")
+    __slots__ = ("generation", "keys", "threshold", "max_frames", "limit", "mirror", "order", "files")
     GENERATION_FIELD_NUMBER: _ClassVar[int]
     KEYS_FIELD_NUMBER: _ClassVar[int]
     THRESHOLD_FIELD_NUMBER: _ClassVar[int]
     MAX_FRAMES_FIELD_NUMBER: _ClassVar[int]
     LIMIT_FIELD_NUMBER: _ClassVar[int]
     MIRROR_FIELD_NUMBER: _ClassVar[int]
+    ORDER_FIELD_NUMBER: _ClassVar[int]
+    FILES_FIELD_NUMBER: _ClassVar[int]
     generation: int
     keys: _containers.RepeatedScalarFieldContainer[int]
     threshold: float
     max_frames: int
     limit: int
     mirror: bool
-    def __init__(self, generation: _Optional[int] = ..., keys: _Optional[_Iterable[int]] = ..., threshold: _Optional[float] = ..., max_frames: _Optional[int] = ..., limit: _Optional[int] = ..., mirror: _Optional[bool] = ...) -> None: ...
+    order: Order
+    files: _containers.RepeatedScalarFieldContainer[str]
+    def __init__(self, generation: _Optional[int] = ..., keys: _Optional[_Iterable[int]] = ..., threshold: _Optional[float] = ..., max_frames: _Optional[int] = ..., limit: _Optional[int] = ..., mirror: _Optional[bool] = ..., order: _Optional[_Union[Order, str]] = ..., files: _Optional[_Iterable[str]] = ...) -> None: ...
 
 class Segment(_message.Message):
-    __slots__ = ("file", "start", "end", "mirrored")
+    __slots__ = ("file", "start", "end", "mirrored", "score")
     FILE_FIELD_NUMBER: _ClassVar[int]
     START_FIELD_NUMBER: _ClassVar[int]
     END_FIELD_NUMBER: _ClassVar[int]
     MIRRORED_FIELD_NUMBER: _ClassVar[int]
+    SCORE_FIELD_NUMBER: _ClassVar[int]
     file: str
     start: int
     end: int
     mirrored: bool
-    def __init__(self, file: _Optional[str] = ..., start: _Optional[int] = ..., end: _Optional[int] = ..., mirrored: _Optional[bool] = ...) -> None: ...
+    score: float
+    def __init__(self, file: _Optional[str] = ..., start: _Optional[int] = ..., end: _Optional[int] = ..., mirrored: _Optional[bool] = ..., score: _Optional[float] = ...) -> None: ...
 
 class NodeSet(_message.Message):
     __slots__ = ("nodes",)
@@ -413,6 +426,24 @@ class Progress(_message.Message):
     done: int
     total: int
     def __init__(self, stage: _Optional[str] = ..., done: _Optional[int] = ..., total: _Optional[int] = ...) -> None: ...
+
+class SearchLikeRequest(_message.Message):
+    __slots__ = ("generation", "file", "start", "end", "limit", "files", "order")
+    GENERATION_FIELD_NUMBER: _ClassVar[int]
+    FILE_FIELD_NUMBER: _ClassVar[int]
+    START_FIELD_NUMBER: _ClassVar[int]
+    END_FIELD_NUMBER: _ClassVar[int]
+    LIMIT_FIELD_NUMBER: _ClassVar[int]
+    FILES_FIELD_NUMBER: _ClassVar[int]
+    ORDER_FIELD_NUMBER: _ClassVar[int]
+    generation: int
+    file: str
+    start: int
+    end: int
+    limit: int
+    files: _containers.RepeatedScalarFieldContainer[str]
+    order: Order
+    def __init__(self, generation: _Optional[int] = ..., file: _Optional[str] = ..., start: _Optional[int] = ..., end: _Optional[int] = ..., limit: _Optional[int] = ..., files: _Optional[_Iterable[str]] = ..., order: _Optional[_Union[Order, str]] = ...) -> None: ...
 
 class ClusterLevel(_message.Message):
     __slots__ = ("clusters", "labels", "icons")

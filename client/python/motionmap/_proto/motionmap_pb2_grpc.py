@@ -99,6 +99,11 @@ class MotionMapStub:
                 request_serializer=motionmap__pb2.WatchRequest.SerializeToString,
                 response_deserializer=motionmap__pb2.Event.FromString,
                 _registered_method=True)
+        self.SearchLike = channel.unary_unary(
+                '/motionmap.v1.MotionMap/SearchLike',
+                request_serializer=motionmap__pb2.SearchLikeRequest.SerializeToString,
+                response_deserializer=motionmap__pb2.SearchReply.FromString,
+                _registered_method=True)
 
 
 class MotionMapServicer:
@@ -193,6 +198,14 @@ class MotionMapServicer:
         context.set_details('Method not implemented!')
         raise NotImplementedError('Method not implemented!')
 
+    def SearchLike(self, request, context):
+        """Issue 13: query by example clip: segments like frames start..=end of a take, ranked by
+        a speed-tolerant distance to the clip's postures.
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
 
 def add_MotionMapServicer_to_server(servicer, server):
     rpc_method_handlers = {
@@ -260,6 +273,11 @@ def add_MotionMapServicer_to_server(servicer, server):
                     servicer.WatchEvents,
                     request_deserializer=motionmap__pb2.WatchRequest.FromString,
                     response_serializer=motionmap__pb2.Event.SerializeToString,
+            ),
+            'SearchLike': grpc.unary_unary_rpc_method_handler(
+                    servicer.SearchLike,
+                    request_deserializer=motionmap__pb2.SearchLikeRequest.FromString,
+                    response_serializer=motionmap__pb2.SearchReply.SerializeToString,
             ),
     }
     generic_handler = grpc.method_handlers_generic_handler(
@@ -613,6 +631,33 @@ class MotionMap:
             '/motionmap.v1.MotionMap/WatchEvents',
             motionmap__pb2.WatchRequest.SerializeToString,
             motionmap__pb2.Event.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def SearchLike(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_unary(
+            request,
+            target,
+            '/motionmap.v1.MotionMap/SearchLike',
+            motionmap__pb2.SearchLikeRequest.SerializeToString,
+            motionmap__pb2.SearchReply.FromString,
             options,
             channel_credentials,
             insecure,

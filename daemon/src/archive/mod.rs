@@ -280,7 +280,7 @@ impl Archive {
     /// arrive, true once they are applied and a first map due is trained). `status` reports
     /// it as `settled` while no retrain runs.
     pub fn set_settled(&self, settled: bool) {
-        self.settled.store(settled, Ordering::Relaxed);
+        self.settled.store(settled, Ordering::SeqCst);
     }
 
     /// The daemon's metrics.
@@ -307,6 +307,11 @@ impl Archive {
 
     /// The state counters.
     pub fn status(&self) -> Status {
+        // Settled and training first: a retrain commits before it ends, so a status that
+        // reads "settled, not training" here sees that commit below (read the other way
+        // round, a retrain ending in between gave "settled" with the old generation).
+        let settled = self.settled.load(Ordering::SeqCst);
+        let training = self.training.lock().ok().and_then(|t| t.clone());
         let s = self.serving();
         let mut st = Status {
             files_pending: s.pending.len() as u64,
@@ -331,9 +336,9 @@ impl Archive {
         st.samples = w.samples.as_ref().map_or(0, |s| s.len() as u64);
         st.staleness = w.staleness;
         drop(w);
-        st.training = self.training.lock().ok().and_then(|t| t.clone());
+        st.training = training;
         st.scan = *self.scan.lock().unwrap_or_else(|e| e.into_inner());
-        st.settled = self.settled.load(Ordering::Relaxed) && st.training.is_none();
+        st.settled = settled && st.training.is_none();
         st.archive_error = self.root_error();
         st.store_error = self.store.last_error();
         st

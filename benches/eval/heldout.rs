@@ -80,8 +80,7 @@ fn load(o: &HeldOut) -> Vec<Take> {
     let dir = match &o.data {
         Some(d) => d.clone(),
         None => motionmap_tests::shared_takes_dir()
-            .expect("the shared takes in ../shared/data (or --data DIR)")
-            .join("data"),
+            .expect("the shared takes in ../shared/data (or --data DIR)"),
     };
     let label_re = o
         .label_regex

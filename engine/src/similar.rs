@@ -14,10 +14,12 @@ use crate::index::{self, FileId, Index, Query, SearchError, Segment};
 use crate::map::Map;
 use crate::rank::{self, Order, Scored, Scorer};
 
-/// Keys taken from a clip.
-pub const LIKE_KEYS: usize = 3;
+/// Keys taken from a clip (chosen held out: `cargo bench --bench eval -- --heldout` picked 4
+/// keys at half a step in all three folds over styles; clip P@5 0.86 against 0.80 for 3 keys
+/// at one step).
+pub const LIKE_KEYS: usize = 4;
 /// T of a clip's key search, in steps of [`crate::index::t_step`].
-pub const LIKE_T_STEPS: f32 = 1.0;
+pub const LIKE_T_STEPS: f32 = 0.5;
 /// Candidates (best by the key score) re-ranked by DTW.
 pub const LIKE_CANDIDATES: usize = 300;
 /// Frames both sequences are resampled to before warping.

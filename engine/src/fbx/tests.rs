@@ -30,9 +30,9 @@ pub fn sources() -> Vec<(&'static str, TakeSpec)> {
             TakeSpec::new(Rig::ZUp, vec![clip(Action::Run, 40), clip(Action::Sit, 40)]),
         ),
         (
-            "bandai_stand_reach",
+            "reference_stand_reach",
             TakeSpec::new(
-                Rig::Bandai,
+                Rig::DummyRoot,
                 vec![clip(Action::Stand, 10), clip(Action::Reach, 20)],
             ),
         ),
@@ -133,7 +133,7 @@ fn bones_keep_their_lengths_in_centimetres() {
     for (fbx, stem) in [
         ("mixamo_walk_unique", "mixamo_walk_unique"),
         ("zup_run_sit", "zup_run_sit"),
-        ("bandai_stand_reach_ascii", "bandai_stand_reach"),
+        ("reference_stand_reach_ascii", "reference_stand_reach"),
     ] {
         let m = &read_fbx(fbx)[0].motion;
         let (original, _) = vectors_of_bvh(stem);
@@ -184,10 +184,10 @@ fn every_stack_is_a_take() {
 /// wrote is frame `i` of the original; the frames in between are interpolated.
 #[test]
 fn the_ascii_twin_reads() {
-    let takes = read_fbx("bandai_stand_reach_ascii");
+    let takes = read_fbx("reference_stand_reach_ascii");
     assert_eq!(takes.len(), 1);
     let m = &takes[0].motion;
-    let (original, ov) = vectors_of_bvh("bandai_stand_reach");
+    let (original, ov) = vectors_of_bvh("reference_stand_reach");
     assert_eq!(m.frames, 24 * (original.frames - 1) + 1);
     let v = pose::posture_vectors(m).unwrap();
     let (points, _) = differences(&ov, &v, (0..original.frames).map(|f| (f, 24 * f)));

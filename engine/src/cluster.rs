@@ -216,6 +216,28 @@ pub fn cluster(map: &Map) -> Clustering {
     }
 }
 
+/// Whether the nodes labelled `label` form one 4-connected region (and there is one).
+#[cfg(test)]
+pub(crate) fn is_connected(map: &Map, labels: &[u32], label: u32) -> bool {
+    let Some(first) = labels.iter().position(|&l| l == label) else {
+        return false;
+    };
+    let mut reached = vec![false; map.len()];
+    let mut stack = vec![first];
+    reached[first] = true;
+    let mut count = 0;
+    while let Some(id) = stack.pop() {
+        count += 1;
+        for nb in map.neighbours4(id) {
+            if !reached[nb] && labels[nb] == label {
+                reached[nb] = true;
+                stack.push(nb);
+            }
+        }
+    }
+    count == labels.iter().filter(|&&l| l == label).count()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -261,21 +283,10 @@ mod tests {
         }
         // Every cluster is 4-connected.
         for cl in 0..k {
-            let members: Vec<usize> = (0..map.len()).filter(|&i| c.labels[i] == cl).collect();
-            let mut reached = vec![false; map.len()];
-            let mut stack = vec![members[0]];
-            reached[members[0]] = true;
-            let mut count = 0;
-            while let Some(id) = stack.pop() {
-                count += 1;
-                for nb in map.neighbours4(id) {
-                    if !reached[nb] && c.labels[nb] == cl {
-                        reached[nb] = true;
-                        stack.push(nb);
-                    }
-                }
-            }
-            assert_eq!(count, members.len(), "cluster {cl} is not connected");
+            assert!(
+                is_connected(map, &c.labels, cl),
+                "cluster {cl} is not connected"
+            );
         }
     }
 

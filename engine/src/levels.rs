@@ -241,22 +241,10 @@ mod tests {
                 );
             }
             for c in 0..k {
-                let members: Vec<usize> =
-                    (0..map.len()).filter(|&n| level.labels[n] == c).collect();
-                let mut reached = vec![false; map.len()];
-                let mut stack = vec![members[0]];
-                reached[members[0]] = true;
-                let mut count = 0;
-                while let Some(id) = stack.pop() {
-                    count += 1;
-                    for nb in map.neighbours4(id) {
-                        if !reached[nb] && level.labels[nb] == c {
-                            reached[nb] = true;
-                            stack.push(nb);
-                        }
-                    }
-                }
-                assert_eq!(count, members.len(), "level {i}: cluster {c} not connected");
+                assert!(
+                    crate::cluster::is_connected(map, &level.labels, c),
+                    "level {i}: cluster {c} not connected"
+                );
             }
             if i + 1 < levels.len() {
                 let finer = &levels[i + 1];

@@ -1159,6 +1159,14 @@ impl Table {
         self.add(name, parent, Some(c), rest(c));
     }
 
+    /// A limb of four joints hanging off `parent`, on the canonical points `c`..`c + 4`.
+    fn limb(&mut self, parent: &str, names: [&str; 4], c: usize) {
+        self.at(names[0], parent, c);
+        for k in 1..4 {
+            self.at(names[k], names[k - 1], c + k);
+        }
+    }
+
     /// A joint on the segment `c` (following `c`) at a fraction of the way to point `d`.
     fn between(&mut self, name: &str, parent: &str, c: usize, d: usize, s: f32) {
         self.add(name, parent, Some(c), rest(c).lerp(rest(d), s));
@@ -1303,10 +1311,7 @@ fn mixamo(t: &mut Table) {
             CLAV_R,
         ),
     ] {
-        t.at(names[0], "mixamorig:Spine2", c);
-        for k in 1..4 {
-            t.at(names[k], names[k - 1], c + k);
-        }
+        t.limb("mixamorig:Spine2", names, c);
     }
     for (names, c) in [
         (
@@ -1328,10 +1333,7 @@ fn mixamo(t: &mut Table) {
             HIP_R,
         ),
     ] {
-        t.at(names[0], "mixamorig:Hips", c);
-        for k in 1..4 {
-            t.at(names[k], names[k - 1], c + k);
-        }
+        t.limb("mixamorig:Hips", names, c);
     }
 }
 
@@ -1347,19 +1349,13 @@ fn zup(t: &mut Table) {
         (["clavicle_l", "upperarm_l", "lowerarm_l", "hand_l"], CLAV_L),
         (["clavicle_r", "upperarm_r", "lowerarm_r", "hand_r"], CLAV_R),
     ] {
-        t.at(names[0], "spine_03", c);
-        for k in 1..4 {
-            t.at(names[k], names[k - 1], c + k);
-        }
+        t.limb("spine_03", names, c);
     }
     for (names, c) in [
         (["thigh_l", "calf_l", "foot_l", "ball_l"], HIP_L),
         (["thigh_r", "calf_r", "foot_r", "ball_r"], HIP_R),
     ] {
-        t.at(names[0], "pelvis", c);
-        for k in 1..4 {
-            t.at(names[k], names[k - 1], c + k);
-        }
+        t.limb("pelvis", names, c);
     }
 }
 

@@ -71,7 +71,6 @@ class MotionMapResult(bpy.types.PropertyGroup):
     start: IntProperty(name="Start")
     end: IntProperty(name="End")
     score: FloatProperty(name="Score")
-    has_score: BoolProperty(name="Has score", default=False)
 
 
 class MotionMapIcon(bpy.types.PropertyGroup):
@@ -244,8 +243,7 @@ class MOTIONMAP_OT_search(bpy.types.Operator):
         for seg in r.segments:
             item = s.results.add()
             item.file, item.start, item.end = seg.file, seg.start, seg.end
-            if seg.score is not None:
-                item.score, item.has_score = seg.score, True
+            item.score = seg.score
         s.result_index = 0
         s.message = f"{r.total} segments in {r.files} takes (showing {len(r.segments)})"
         return {"FINISHED"}
@@ -298,9 +296,7 @@ class MOTIONMAP_OT_import_segment(bpy.types.Operator):
 
 class MOTIONMAP_UL_results(bpy.types.UIList):
     def draw_item(self, context, layout, data, item, icon, active_data, active_prop, index=0):
-        text = f"{item.file}  {item.start}-{item.end}"
-        if item.has_score:
-            text += f"  ({item.score:.3f})"
+        text = f"{item.file}  {item.start}-{item.end}  ({item.score:.3f})"
         layout.label(text=text)
 
 

@@ -116,14 +116,14 @@ class Located:
 
 @dataclass(frozen=True)
 class Segment:
-    """Frames ``start..=end`` of ``file``. ``score`` (lower is closer) and ``mirrored`` are
-    set by servers whose protocol has them, else ``None``."""
+    """Frames ``start..=end`` of ``file``; ``score``: lower is closer; ``mirrored``: found only
+    through the mirrored keys of a ``mirror`` search."""
 
     file: str
     start: int
     end: int
-    score: Optional[float] = None
-    mirrored: Optional[bool] = None
+    score: float
+    mirrored: bool = False
 
 
 @dataclass(frozen=True)
@@ -201,12 +201,8 @@ def _grid(g) -> Grid:
     return Grid(g.nx, g.ny)
 
 
-def _has(message, name: str) -> bool:
-    return name in message.DESCRIPTOR.fields_by_name
-
-
 def _progress(message, name: str) -> Optional[Progress]:
-    if not _has(message, name) or not message.HasField(name):
+    if not message.HasField(name):
         return None
     p = getattr(message, name)
     return Progress(p.stage, p.done, p.total)
@@ -217,8 +213,8 @@ def _segment(s) -> Segment:
         file=s.file,
         start=s.start,
         end=s.end,
-        score=s.score if _has(s, "score") else None,
-        mirrored=s.mirrored if _has(s, "mirrored") else None,
+        score=s.score,
+        mirrored=s.mirrored,
     )
 
 
@@ -350,10 +346,10 @@ class Client:
             version=s.version,
             scan=_progress(s, "scan"),
             retrain=_progress(s, "retrain"),
-            settled=s.settled if _has(s, "settled") else False,
-            archive_state=getattr(s, "archive_state", "") or "ok",
-            archive_error=getattr(s, "archive_error", "") or None,
-            store_error=getattr(s, "store_error", "") or None,
+            settled=s.settled,
+            archive_state=s.archive_state or "ok",
+            archive_error=s.archive_error or None,
+            store_error=s.store_error or None,
         )
 
     def files(self, filter: str = "", limit: Optional[int] = None, offset: int = 0) -> list[File]:
@@ -397,7 +393,7 @@ class Client:
         """Segments that start in the first key node's posture and pass through the others
         in order. ``threshold`` widens each key (in the map's units); ``limit`` caps the
         segments returned (``total`` says how many matched); ``mirror`` also matches the
-        keys' left-right mirror images (on servers whose protocol has it); ``generation``
+        keys' left-right mirror images; ``generation``
         pins the map generation the keys belong to (0: the current one)."""
         request = pb.SearchRequest(
             generation=generation,
@@ -405,14 +401,8 @@ class Client:
             threshold=threshold,
             max_frames=max_frames,
             limit=limit or 0,
+            mirror=mirror,
         )
-        if mirror:
-            if not _has(request, "mirror"):
-                raise MotionMapError(
-                    grpc.StatusCode.UNIMPLEMENTED,
-                    "this client's protocol has no mirror search (SearchRequest.mirror)",
-                )
-            request.mirror = True
         r = self._call("Search", request)
         return SearchResult(
             generation=r.generation,

@@ -44,41 +44,35 @@ impl Archive {
         let g = s.generation_checked(search.generation)?;
         // A mirror search also runs the mirrored keys; a segment only they find is scored
         // against them (its path follows the mirrored keys) and marked.
-        let (r, mirrored_keys, flags) = if search.mirror {
+        let (r, mirrored) = if search.mirror {
             let m = mirror::search_mirrored(&g.index, g.map(), &search.query)?;
-            (m.result, Some(m.keys), m.mirrored)
+            let mut r = m.result;
+            let (mut plain, mut only) = (Vec::with_capacity(r.segments.len()), Vec::new());
+            for (seg, &o) in r.segments.iter().zip(&m.mirrored) {
+                if o { only.push(*seg) } else { plain.push(*seg) }
+            }
+            r.segments = plain;
+            (r, Some((m.keys, narrow(only, &search.files, &s))))
         } else {
-            (
-                index::search(&g.index, g.map(), &search.query)?,
-                None,
-                Vec::new(),
-            )
+            (index::search(&g.index, g.map(), &search.query)?, None)
         };
-        let tagged: Vec<(Segment, bool)> = r
-            .segments
-            .iter()
-            .enumerate()
-            .map(|(i, seg)| (*seg, flags.get(i).copied().unwrap_or(false)))
-            .collect();
-        let tagged = narrow(tagged, &search.files, &s);
-        let files = distinct_files(&tagged);
-        let total = tagged.len();
-        let (only_mirrored, mut plain): (Vec<_>, Vec<_>) = tagged.into_iter().partition(|t| t.1);
-        let only_mirrored: Vec<Segment> = only_mirrored.into_iter().map(|t| t.0).collect();
-        if search.order == Order::File && only_mirrored.is_empty() {
+        let only: &[Segment] = mirrored.as_ref().map_or(&[], |(_, o)| o);
+        let mut segments = narrow(r.segments, &search.files, &s);
+        let files = distinct_files(&segments, only);
+        let total = segments.len() + only.len();
+        if search.order == Order::File && only.is_empty() {
             // Already in file order: only the returned ones need a score.
-            plain.truncate(search.limit);
+            segments.truncate(search.limit);
         }
-        let plain: Vec<Segment> = plain.into_iter().map(|t| t.0).collect();
         let nodes = |f| g.bmus.get(&f).map(|n| &n[..]);
-        let mut scored = Scorer::new(g.map(), search.query.keys()).score_all(&plain, nodes);
-        if let Some(keys) = &mirrored_keys {
-            scored.extend(Scorer::new(g.map(), keys).score_all(&only_mirrored, nodes));
+        let mut scored = Scorer::new(g.map(), search.query.keys()).score_all(&segments, nodes);
+        if let Some((keys, only)) = &mirrored {
+            scored.extend(Scorer::new(g.map(), keys).score_all(only, nodes));
         }
         rank::best(&mut scored, search.order, search.limit);
         let mut segments = with_paths(&scored, &s);
         for (seg, c) in segments.iter_mut().zip(&scored) {
-            seg.mirrored = only_mirrored.binary_search(&c.segment).is_ok();
+            seg.mirrored = only.binary_search(&c.segment).is_ok();
         }
         Ok(Found {
             generation: g.id(),
@@ -176,19 +170,14 @@ impl Archive {
     }
 }
 
-/// The segments (with their mirror flags) of takes `filter` allows (segments come grouped
-/// by file: one match per file).
-fn narrow(
-    segments: Vec<(Segment, bool)>,
-    filter: &FileFilter,
-    s: &Serving,
-) -> Vec<(Segment, bool)> {
+/// The segments of takes `filter` allows (segments come grouped by file: one match per file).
+fn narrow(segments: Vec<Segment>, filter: &FileFilter, s: &Serving) -> Vec<Segment> {
     if filter.is_all() {
         return segments;
     }
     let mut last: Option<(FileId, bool)> = None;
     let mut segments = segments;
-    segments.retain(|(seg, _)| match last {
+    segments.retain(|seg| match last {
         Some((f, keep)) if f == seg.file => keep,
         _ => {
             let keep = s.paths.get(&seg.file).is_some_and(|p| filter.allows(p));
@@ -199,17 +188,15 @@ fn narrow(
     segments
 }
 
-/// Distinct files of segments sorted by file.
-fn distinct_files(segments: &[(Segment, bool)]) -> usize {
-    let mut n = 0;
-    let mut last = None;
-    for (seg, _) in segments {
-        if last != Some(seg.file) {
-            n += 1;
-            last = Some(seg.file);
-        }
+/// Distinct files of two lists of segments, each sorted by file.
+fn distinct_files(segments: &[Segment], more: &[Segment]) -> usize {
+    if more.is_empty() {
+        return segments.chunk_by(|a, b| a.file == b.file).count();
     }
-    n
+    let mut files: Vec<FileId> = segments.iter().chain(more).map(|s| s.file).collect();
+    files.sort_unstable();
+    files.dedup();
+    files.len()
 }
 
 fn with_paths(scored: &[Scored], s: &Serving) -> Vec<FoundSegment> {

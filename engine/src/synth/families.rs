@@ -134,19 +134,13 @@ fn long_spine(t: &mut Table) {
         (["clavicle_l", "upperarm_l", "lowerarm_l", "hand_l"], CLAV_L),
         (["clavicle_r", "upperarm_r", "lowerarm_r", "hand_r"], CLAV_R),
     ] {
-        t.at(names[0], "spine_05", c);
-        for k in 1..4 {
-            t.at(names[k], names[k - 1], c + k);
-        }
+        t.limb("spine_05", names, c);
     }
     for (names, c) in [
         (["thigh_l", "calf_l", "foot_l", "ball_l"], HIP_L),
         (["thigh_r", "calf_r", "foot_r", "ball_r"], HIP_R),
     ] {
-        t.at(names[0], "pelvis", c);
-        for k in 1..4 {
-            t.at(names[k], names[k - 1], c + k);
-        }
+        t.limb("pelvis", names, c);
     }
 }
 

@@ -331,6 +331,61 @@ async fn a_search_over_the_budget_is_refused() {
         .expect("a narrow search");
 }
 
+/// The work a refusal names: "... cover W index runs ...".
+fn refused_work(err: &impl std::fmt::Display) -> u64 {
+    let msg = err.to_string();
+    let before = msg.split(" index runs").next().unwrap_or_default();
+    before
+        .rsplit(' ')
+        .next()
+        .and_then(|w| w.parse().ok())
+        .unwrap_or_else(|| panic!("no work in {msg:?}"))
+}
+
+/// The budget weighs everything a search visits: a mirror search its mirrored keys as well
+/// (twice the runs when T covers the whole map), and a query by example clip its keys.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn mirrored_keys_and_clip_queries_count_against_the_budget() {
+    let (dir, archive) = setup("budget-mirror-like");
+    let daemon = Daemon::start(&archive, &dir.join("index.redb"), &["--search-budget", "1"]);
+    let client = Client::connect(&daemon.url).await.unwrap();
+    daemon
+        .wait_status(&client, 120, "the first map", |s| s.generation >= 1)
+        .await;
+    let whole_map = |mirror| pb::SearchRequest {
+        keys: vec![3, 5],
+        threshold: 1e30,
+        mirror,
+        ..Default::default()
+    };
+    let plain = client.search(whole_map(false)).await.expect_err("over 1");
+    let mirrored = client.search(whole_map(true)).await.expect_err("over 1");
+    let (plain, mirrored) = (refused_work(&plain), refused_work(&mirrored));
+    assert!(plain > 1, "{plain}");
+    assert_eq!(
+        mirrored,
+        2 * plain,
+        "the mirrored keys visit every run again"
+    );
+    let take = &client.list_files("", 0, 10).await.unwrap().files[0];
+    let err = client
+        .search_like(pb::SearchLikeRequest {
+            file: take.path.clone(),
+            start: 0,
+            end: take.frames as u32 - 1,
+            ..Default::default()
+        })
+        .await
+        .expect_err("a clip query over the budget");
+    assert_eq!(
+        err.code().map(code_name),
+        Some("resource exhausted"),
+        "{err}"
+    );
+    assert!(err.to_string().contains("budget of 1 "), "{err}");
+    assert!(refused_work(&err) > 1, "{err}");
+}
+
 /// Wide searches (64 keys widened to the whole map) within the budget run one at a time,
 /// and other clients' narrow searches stay fast meanwhile. On the shared takes.
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]

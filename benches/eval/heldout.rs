@@ -295,11 +295,13 @@ fn clip_queries(takes: &[&Take], b: &Built, params: &LikeParams) -> Vec<Q> {
             let bmus = &b.bmus[q];
             let n = bmus.len();
             let (start, end) = ((n * 3 / 10) as u32, (n * 7 / 10) as u32);
+            let plan = similar::plan(&b.map, &bmus[start as usize..=end as usize], params)
+                .expect("clip plan");
             let found = similar::candidates(
                 &b.index,
                 &b.map,
-                &bmus[start as usize..=end as usize],
-                params,
+                &plan,
+                params.candidates,
                 |_| true,
                 |f| b.bmus.get(f as usize).map(|v| &v[..]),
             )

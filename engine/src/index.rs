@@ -342,32 +342,77 @@ pub enum SearchError {
     NodeCountMismatch { map: usize, index: usize },
 }
 
+/// A checked query with its keys' expanded node sets (consecutive equal keys collapsed):
+/// what [`run`] visits, worked out once so a server can weigh a search ([`Plan::work`])
+/// before running it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plan {
+    query: Query,
+    nodes: usize,
+    expanded: Vec<Vec<u32>>,
+}
+
+impl Plan {
+    /// Expands `query`'s keys on `map`; every key must be a node of it.
+    pub fn new(map: &Map, query: Query) -> Result<Plan, SearchError> {
+        if let Some(&node) = query.keys.iter().find(|&&k| k as usize >= map.len()) {
+            return Err(SearchError::UnknownNode {
+                node,
+                nodes: map.len(),
+            });
+        }
+        let mut expanded: Vec<Vec<u32>> = Vec::new();
+        let mut prev = None;
+        for &k in &query.keys {
+            if prev != Some(k) {
+                expanded.push(expand(map, k, query.threshold));
+                prev = Some(k);
+            }
+        }
+        Ok(Plan {
+            query,
+            nodes: map.len(),
+            expanded,
+        })
+    }
+
+    /// The query planned.
+    pub fn query(&self) -> &Query {
+        &self.query
+    }
+
+    /// The expanded node set of each key.
+    pub fn expanded(&self) -> &[Vec<u32>] {
+        &self.expanded
+    }
+
+    /// The index runs the search visits: those on every expanded node, summed over the keys.
+    pub fn work(&self, index: &Index) -> u64 {
+        self.expanded
+            .iter()
+            .flatten()
+            .filter(|&&n| (n as usize) < index.n_nodes())
+            .map(|&n| index.runs_of(n).len() as u64)
+            .sum()
+    }
+}
+
 /// Finds the segments that pass through the query's key postures in order (paper §4,
-/// steps 1–5, as made exact in SPEC §2).
+/// steps 1–5, as made exact in SPEC §2): [`Plan::new`] then [`run`].
 pub fn search(index: &Index, map: &Map, query: &Query) -> Result<SearchResult, SearchError> {
-    let keys = &query.keys;
-    let t = query.threshold;
-    if map.len() != index.n_nodes() {
+    run(index, &Plan::new(map, query.clone())?)
+}
+
+/// The search of a [`Plan`] on `index` (of the plan's map).
+pub fn run(index: &Index, plan: &Plan) -> Result<SearchResult, SearchError> {
+    if plan.nodes != index.n_nodes() {
         return Err(SearchError::NodeCountMismatch {
-            map: map.len(),
+            map: plan.nodes,
             index: index.n_nodes(),
         });
     }
-    if let Some(&node) = keys.iter().find(|&&k| k as usize >= map.len()) {
-        return Err(SearchError::UnknownNode {
-            node,
-            nodes: map.len(),
-        });
-    }
-
-    let mut expanded: Vec<Vec<u32>> = Vec::new();
-    let mut prev = None;
-    for &k in keys {
-        if prev != Some(k) {
-            expanded.push(expand(map, k, t));
-            prev = Some(k);
-        }
-    }
+    let query = &plan.query;
+    let expanded = plan.expanded.clone();
 
     // Step 1. Invariant from here on: `list` is sorted by (file, end).
     let mut list: Vec<Segment> = Vec::new();
@@ -550,6 +595,31 @@ mod tests {
 
     fn query(keys: &[u32], threshold: f32) -> Query {
         Query::new(keys.to_vec(), threshold, None).unwrap()
+    }
+
+    #[test]
+    fn a_plan_counts_the_runs_its_expanded_keys_visit() {
+        // Nodes 0 and 1 are close (0.1), node 2 is far; equal consecutive keys collapse.
+        let map = line_map(&[0.0, 0.1, 5.0]);
+        let mut index = Index::new(3);
+        index.add_file(1, &[0, 0, 1, 2, 0]);
+        index.add_file(2, &[1, 2, 2, 1]);
+        let plan = Plan::new(&map, query(&[0, 0, 2], 0.2)).unwrap();
+        assert_eq!(plan.expanded(), &[vec![0, 1], vec![2]]);
+        // Node 0: 2 runs, node 1: 3, node 2: 2.
+        assert_eq!(plan.work(&index), 2 + 3 + 2);
+        assert_eq!(
+            super::run(&index, &plan),
+            search(&index, &map, &query(&[0, 0, 2], 0.2))
+        );
+        assert_eq!(
+            Plan::new(&map, query(&[7], 0.0)),
+            Err(SearchError::UnknownNode { node: 7, nodes: 3 })
+        );
+        assert_eq!(
+            super::run(&Index::new(2), &plan),
+            Err(SearchError::NodeCountMismatch { map: 3, index: 2 })
+        );
     }
 
     #[test]

@@ -2,7 +2,7 @@
 //! mirrored (left and right points swapped, the lateral axis negated, the travel velocity's
 //! lateral part negated), mapped to its nearest node and searched as well.
 
-use crate::index::{self, Index, Query, SearchError, SearchResult};
+use crate::index::{self, Index, Plan, Query, SearchError, SearchResult};
 use crate::map::Map;
 use crate::pose::{DIM, POINTS, POSTURE_DIM};
 
@@ -47,17 +47,45 @@ pub struct MirroredResult {
     pub keys: Vec<u32>,
 }
 
-/// [`index::search`] of `query` and of its mirrored keys (same threshold and span limit);
-/// a segment both find counts once, as not mirrored.
+/// A mirror search's two plans: the query's keys and their mirrored twins (same threshold
+/// and span limit).
+#[derive(Clone, Debug, PartialEq)]
+pub struct MirrorPlan {
+    pub plain: Plan,
+    pub twin: Plan,
+}
+
+impl MirrorPlan {
+    /// Plans `query` and its mirrored keys on `map`.
+    pub fn new(map: &Map, query: Query) -> Result<MirrorPlan, SearchError> {
+        let plain = Plan::new(map, query)?;
+        let q = plain.query();
+        let keys: Vec<u32> = q.keys().iter().map(|&k| mirror_node(map, k)).collect();
+        let twin = Plan::new(map, Query::new(keys, q.threshold(), q.max_frames())?)?;
+        Ok(MirrorPlan { plain, twin })
+    }
+
+    /// The index runs both searches visit.
+    pub fn work(&self, index: &Index) -> u64 {
+        self.plain.work(index) + self.twin.work(index)
+    }
+}
+
+/// [`index::search`] of `query` and of its mirrored keys; a segment both find counts once,
+/// as not mirrored.
 pub fn search_mirrored(
     index: &Index,
     map: &Map,
     query: &Query,
 ) -> Result<MirroredResult, SearchError> {
-    let plain = index::search(index, map, query)?;
-    let keys: Vec<u32> = query.keys().iter().map(|&k| mirror_node(map, k)).collect();
-    let twin = Query::new(keys.clone(), query.threshold(), query.max_frames())?;
-    let other = index::search(index, map, &twin)?;
+    run_mirrored(index, &MirrorPlan::new(map, query.clone())?)
+}
+
+/// The two searches of a [`MirrorPlan`], merged as [`search_mirrored`] does.
+pub fn run_mirrored(index: &Index, plan: &MirrorPlan) -> Result<MirroredResult, SearchError> {
+    let plain = index::run(index, &plan.plain)?;
+    let other = index::run(index, &plan.twin)?;
+    let keys = plan.twin.query().keys().to_vec();
     let mut all: Vec<(index::Segment, bool)> = plain
         .segments
         .iter()

@@ -10,7 +10,7 @@
 //! [`DTW_BAND`] frames, and the mean Euclidean distance along the best path taken, in units of
 //! the map's median neighbour distance d̃ (lower is closer, as every score).
 
-use crate::index::{self, FileId, Index, Query, SearchError, Segment};
+use crate::index::{self, FileId, Index, Plan, Query, SearchError, Segment};
 use crate::map::Map;
 use crate::rank::{self, Order, Scored, Scorer};
 
@@ -166,21 +166,25 @@ pub struct Candidates {
     pub expanded: Vec<Vec<u32>>,
 }
 
-/// The paper's search for a clip whose frames map to `clip_nodes`: keys from
-/// [`clip_keys`], T = `params.t_steps` × [`index::t_step`], only files `allow` passes (asked
-/// once per file), scored by [`Scorer`] and cut to the best `params.candidates`.
+/// The key search of a clip whose frames map to `clip_nodes`: keys from [`clip_keys`],
+/// T = `params.t_steps` × [`index::t_step`].
+pub fn plan(map: &Map, clip_nodes: &[u32], params: &LikeParams) -> Result<Plan, SearchError> {
+    let keys = clip_keys(clip_nodes, params.keys.max(1));
+    let t = index::t_step(map) * params.t_steps;
+    Plan::new(map, Query::new(keys, t, None)?)
+}
+
+/// The candidates of a clip's [`plan`]: the paper's search, only files `allow` passes (asked
+/// once per file), scored by [`Scorer`] and cut to the best `keep`.
 pub fn candidates<'a>(
     idx: &Index,
     map: &Map,
-    clip_nodes: &[u32],
-    params: &LikeParams,
+    plan: &Plan,
+    keep: usize,
     allow: impl Fn(FileId) -> bool,
     nodes_of: impl Fn(FileId) -> Option<&'a [u32]>,
 ) -> Result<Candidates, SearchError> {
-    let keys = clip_keys(clip_nodes, params.keys.max(1));
-    let t = index::t_step(map) * params.t_steps;
-    let query = Query::new(keys.clone(), t, None)?;
-    let r = index::search(idx, map, &query)?;
+    let r = index::run(idx, plan)?;
     let mut last: Option<(FileId, bool)> = None;
     let segments: Vec<Segment> = r
         .segments
@@ -202,9 +206,9 @@ pub fn candidates<'a>(
             prev = Some(seg.file);
         }
     }
-    let scorer = Scorer::new(map, &keys);
+    let scorer = Scorer::new(map, plan.query().keys());
     let mut best = scorer.score_all(&segments, nodes_of);
-    rank::best(&mut best, Order::Rank, params.candidates);
+    rank::best(&mut best, Order::Rank, keep);
     Ok(Candidates {
         best,
         total: segments.len(),

@@ -1,5 +1,6 @@
 //! One search's work, bounded: before a search runs, its work is counted (the index runs on
-//! every node its widened keys cover, summed over the keys). Over the budget it is refused
+//! every node its widened keys cover, summed over the keys, a mirror search's mirrored keys
+//! and a clip query's own keys included). Over the budget it is refused
 //! ([`crate::error::Error::TooMuchWork`]: `RESOURCE_EXHAUSTED`, HTTP 429) naming the work and
 //! the budget; over [`HEAVY_WORK`] it is heavy, and at most [`HEAVY_AT_ONCE`] heavy searches
 //! run at once (others wait up to [`HEAVY_WAIT`], then are refused), so light searches from
@@ -7,8 +8,7 @@
 
 use super::Archive;
 use crate::error::{Error, Result};
-use crate::request::Search;
-use motionmap_engine::index;
+use motionmap_engine::index::Query;
 use std::time::Duration;
 
 /// Runs one search may visit by default (a few hundred milliseconds at most).
@@ -60,44 +60,24 @@ impl Archive {
             .store(runs, std::sync::atomic::Ordering::Relaxed);
     }
 
-    /// The runs `search` would visit on its generation.
-    fn search_work(&self, search: &Search) -> Result<u64> {
-        let s = self.serving();
-        let g = s.generation_checked(search.generation)?;
-        let q = &search.query;
-        let mut work = 0u64;
-        let mut prev = None;
-        for &k in q.keys() {
-            if prev == Some(k) {
-                continue;
-            }
-            prev = Some(k);
-            g.check_node(k)?;
-            work += index::expand(g.map(), k, q.threshold())
-                .iter()
-                .map(|&n| g.index.runs_of(n).len() as u64)
-                .sum::<u64>();
-        }
-        Ok(work)
-    }
-
-    /// Runs `f` (the search) if its work is within the budget, waiting for a turn when it
-    /// is heavy.
+    /// Runs `f` (the search) if its `work` is within the budget (index runs it visits:
+    /// [`motionmap_engine::index::Plan::work`]), waiting for a turn when it is heavy. `query`
+    /// is the planned key search, named in a refusal.
     pub(super) fn within_budget<T>(
         &self,
-        search: &Search,
+        work: u64,
+        query: &Query,
         f: impl FnOnce() -> Result<T>,
     ) -> Result<T> {
         let budget = self
             .search_budget
             .load(std::sync::atomic::Ordering::Relaxed);
-        let work = self.search_work(search)?;
         if work > budget {
             return Err(Error::TooMuchWork(format!(
                 "search too wide: its {} keys at threshold {} cover {work} index runs, over the \
                  budget of {budget} per search; use a smaller threshold or fewer keys",
-                search.query.keys().len(),
-                search.query.threshold()
+                query.keys().len(),
+                query.threshold()
             )));
         }
         if work <= HEAVY_WORK {

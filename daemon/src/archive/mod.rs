@@ -25,7 +25,7 @@ pub use state::{Generation, Serving};
 
 use crate::error::{Error, Result};
 use crate::metrics::Metrics;
-use crate::request::{Export, Page, Search};
+use crate::request::{Export, Page};
 use crate::store::{FileRecord, FileState, GenerationRecord, Store};
 use motionmap_engine::index::{self, Index};
 use motionmap_engine::levels::Level;
@@ -400,12 +400,6 @@ impl Archive {
             record: s.file(rel)?.clone(),
             nodes: nodes.clone(),
         })
-    }
-
-    /// The paper's search, narrowed, scored and ranked ([`query`]), within the work budget
-    /// ([`budget`]).
-    pub fn search(&self, search: &Search) -> Result<Found> {
-        self.within_budget(search, || self.search_now(search))
     }
 
     /// Nodes within `threshold` (validated by [`crate::request::threshold`]) of `node`.

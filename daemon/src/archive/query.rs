@@ -3,10 +3,11 @@
 //! ([`motionmap_engine::similar`]), both answering with the same [`Found`].
 
 use super::Archive;
-use super::state::Serving;
+use super::state::{Generation, Serving};
 use crate::error::{Error, Result};
-use crate::request::{FileFilter, Like, Search};
-use motionmap_engine::index::{self, FileId, Segment};
+use crate::request::{Export, FileFilter, Like, Search};
+use motionmap_engine::index::{self, FileId, Index, Plan, Segment};
+use motionmap_engine::mirror::MirrorPlan;
 use motionmap_engine::rank::{self, Order, Scored, Scorer};
 use motionmap_engine::similar::{self, LikeParams};
 use motionmap_engine::{mirror, pose};
@@ -36,25 +37,76 @@ pub struct FoundSegment {
     pub mirrored: bool,
 }
 
+/// A key search planned on one generation: its keys' expansions, worked out once for the
+/// budget and the search.
+enum Planned {
+    Plain(Plan),
+    Mirror(MirrorPlan),
+}
+
+impl Planned {
+    /// Plans `search` on `g` (its keys checked as nodes of `g`'s map).
+    fn new(g: &Generation, search: &Search) -> Result<Planned> {
+        for &k in search.query.keys() {
+            g.check_node(k)?;
+        }
+        let q = search.query.clone();
+        Ok(if search.mirror {
+            Planned::Mirror(MirrorPlan::new(g.map(), q)?)
+        } else {
+            Planned::Plain(Plan::new(g.map(), q)?)
+        })
+    }
+
+    fn work(&self, idx: &Index) -> u64 {
+        match self {
+            Planned::Plain(p) => p.work(idx),
+            Planned::Mirror(m) => m.work(idx),
+        }
+    }
+}
+
 impl Archive {
-    /// The paper's search on the serving generation, narrowed to the request's takes,
+    /// The paper's search, narrowed, scored and ranked, within the work budget
+    /// ([`super::budget`]): planned once under the read lock, weighed, then run (planned
+    /// again only if a retrain swapped the generation in between).
+    pub fn search(&self, search: &Search) -> Result<Found> {
+        let (generation, planned, work) = {
+            let s = self.serving();
+            let g = s.generation_checked(search.generation)?;
+            let p = Planned::new(g, search)?;
+            let work = p.work(&g.index);
+            (g.id(), p, work)
+        };
+        self.within_budget(work, &search.query, || {
+            self.search_now(search, generation, planned)
+        })
+    }
+
+    /// Runs a planned search on the serving generation, narrowed to the request's takes,
     /// scored, and the best `limit` returned in the request's order.
-    pub(super) fn search_now(&self, search: &Search) -> Result<Found> {
+    fn search_now(&self, search: &Search, planned_on: u64, planned: Planned) -> Result<Found> {
         let s = self.serving();
         let g = s.generation_checked(search.generation)?;
+        let planned = if g.id() == planned_on {
+            planned
+        } else {
+            Planned::new(g, search)?
+        };
         // A mirror search also runs the mirrored keys; a segment only they find is scored
         // against them (its path follows the mirrored keys) and marked.
-        let (r, mirrored) = if search.mirror {
-            let m = mirror::search_mirrored(&g.index, g.map(), &search.query)?;
-            let mut r = m.result;
-            let (mut plain, mut only) = (Vec::with_capacity(r.segments.len()), Vec::new());
-            for (seg, &o) in r.segments.iter().zip(&m.mirrored) {
-                if o { only.push(*seg) } else { plain.push(*seg) }
+        let (r, mirrored) = match &planned {
+            Planned::Mirror(plan) => {
+                let m = mirror::run_mirrored(&g.index, plan)?;
+                let mut r = m.result;
+                let (mut plain, mut only) = (Vec::with_capacity(r.segments.len()), Vec::new());
+                for (seg, &o) in r.segments.iter().zip(&m.mirrored) {
+                    if o { only.push(*seg) } else { plain.push(*seg) }
+                }
+                r.segments = plain;
+                (r, Some((m.keys, narrow(only, &search.files, &s))))
             }
-            r.segments = plain;
-            (r, Some((m.keys, narrow(only, &search.files, &s))))
-        } else {
-            (index::search(&g.index, g.map(), &search.query)?, None)
+            Planned::Plain(plan) => (index::run(&g.index, plan)?, None),
         };
         let only: &[Segment] = mirrored.as_ref().map_or(&[], |(_, o)| o);
         let mut segments = narrow(r.segments, &search.files, &s);
@@ -88,26 +140,45 @@ impl Archive {
     /// (narrowed), the best [`similar::LIKE_CANDIDATES`] by the key score are re-ranked by
     /// banded DTW on the stored posture vectors, and the best `limit` of those are returned.
     pub fn search_like(&self, like: &Like) -> Result<Found> {
+        let params = LikeParams::default();
+        let (generation, plan, work) = {
+            let s = self.serving();
+            let (g, nodes) = s.nodes_of(&like.clip.file, like.generation)?;
+            let plan = similar::plan(g.map(), clip_nodes(nodes, &like.clip)?, &params)?;
+            let work = plan.work(&g.index);
+            (g.id(), plan, work)
+        };
+        self.within_budget(work, plan.query(), || {
+            self.like_now(like, &params, generation, &plan)
+        })
+    }
+
+    /// Runs a planned clip query (planned again if a retrain swapped the generation).
+    fn like_now(
+        &self,
+        like: &Like,
+        params: &LikeParams,
+        planned_on: u64,
+        plan: &Plan,
+    ) -> Result<Found> {
         let clip = &like.clip;
         // Under the read lock: the candidates and the paths of their files.
         let (generation, mut found, own, paths, unit) = {
             let s = self.serving();
             let (g, nodes) = s.nodes_of(&clip.file, like.generation)?;
             let own = s.file(&clip.file)?.id;
-            if clip.end as usize >= nodes.len() {
-                return Err(Error::BadArgument(format!(
-                    "clip {}..={} of {}: the take has {} frames",
-                    clip.start,
-                    clip.end,
-                    clip.file,
-                    nodes.len()
-                )));
-            }
+            let replanned;
+            let plan = if g.id() == planned_on {
+                plan
+            } else {
+                replanned = similar::plan(g.map(), clip_nodes(nodes, clip)?, params)?;
+                &replanned
+            };
             let found = similar::candidates(
                 &g.index,
                 g.map(),
-                &nodes[clip.start as usize..=clip.end as usize],
-                &LikeParams::default(),
+                plan,
+                params.candidates,
                 |f| s.paths.get(&f).is_some_and(|p| like.files.allows(p)),
                 |f| g.bmus.get(&f).map(|n| &n[..]),
             )?;
@@ -168,6 +239,21 @@ impl Archive {
             expanded: found.expanded,
         })
     }
+}
+
+/// The nodes of a clip's frames, or an error naming the take's frame count.
+fn clip_nodes<'a>(nodes: &'a [u32], clip: &Export) -> Result<&'a [u32]> {
+    nodes
+        .get(clip.start as usize..=clip.end as usize)
+        .ok_or_else(|| {
+            Error::BadArgument(format!(
+                "clip {}..={} of {}: the take has {} frames",
+                clip.start,
+                clip.end,
+                clip.file,
+                nodes.len()
+            ))
+        })
 }
 
 /// The segments of takes `filter` allows (segments come grouped by file: one match per file).

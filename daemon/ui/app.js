@@ -734,6 +734,10 @@ async function runSearch() {
     panel.dataset.threshold = String(state.threshold);
     panel.dataset.keys = state.like ? '' : state.keys.join(',');
     panel.dataset.like = state.like ? `${state.like.file}#${state.like.start}-${state.like.end}` : '';
+    // What the answer was asked with, for scripts and tests waiting on a change.
+    panel.dataset.order = common.order;
+    panel.dataset.narrow = common.files || '';
+    panel.dataset.mirror = !state.like && $('mirror').checked ? '1' : '';
     panel.dataset.total = r.total;
     panel.dataset.files = r.files;
     renderResults();

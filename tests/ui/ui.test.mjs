@@ -239,6 +239,57 @@ try {
   ok(`widening T by ${wide.steps} step(s): ${t0.total} → ${sum.total} segments, as the gRPC client found`);
   await shot('04-widened.png');
 
+  // --- Order, narrowing, mirror and "Find similar": each as the JSON API answers ------
+  const tNow = await page.getAttribute('#threshold', 'data-value');
+  const apiGet = async (p, q) => (await page.request.get(`${HTTP}${p}?${new URLSearchParams({ limit: 20, generation: expected.generation, ...q })}`)).json();
+  const apiKeys = (q) => apiGet('/api/search', { keys: `${k1},${k2}`, threshold: tNow, ...q });
+  const scoresShown = async () => page.$$eval('#result-list .result', (els) => els.map((e) => Number(e.dataset.score)));
+  const ascending = (xs, what) => xs.forEach((x, i) => assert.ok(i === 0 || xs[i - 1] <= x, `${what}: score ${i + 1} (${x}) ≥ score ${i} (${xs[i - 1]})`));
+  ascending(await scoresShown(), 'ranked results');
+  assert.deepEqual(await page.$$eval('#result-list .result', (els) => els.map((e) => Number(e.dataset.rank))), shown.map((_, i) => i + 1), 'results are numbered by rank');
+  await page.selectOption('#order', 'file');
+  await page.waitForSelector('#results[data-state="ready"][data-order="file"]');
+  const byFile = await apiKeys({ order: 'file' });
+  assert.deepEqual((await results()).map(segKey), byFile.segments.map(segKey), 'file order equals /api/search?order=file');
+  assert.equal((await summary()).total, sum.total, 'file order keeps the total');
+  await page.selectOption('#order', 'rank');
+  await page.waitForSelector('#results[data-state="ready"][data-order="rank"]');
+  const target = shown[0].file;
+  const glob = target.split('/').pop();
+  await page.fill('#search-files', glob);
+  await page.waitForSelector(`#results[data-state="ready"][data-narrow="${glob}"]`);
+  const narrowed = await results();
+  const narrowApi = await apiKeys({ files: glob });
+  assert.ok(narrowed.length >= 1 && narrowed.every((s) => s.file.split('/').pop() === glob), `every narrowed result is ${glob}`);
+  assert.deepEqual(narrowed.map(segKey), narrowApi.segments.map(segKey), 'narrowed results equal /api/search?files=');
+  assert.equal((await summary()).total, narrowApi.total, 'the narrowed total counts the narrowed set');
+  assert.ok(narrowApi.total <= sum.total);
+  await page.fill('#search-files', '');
+  await page.waitForSelector('#results[data-state="ready"][data-narrow=""]');
+  await page.check('#mirror');
+  await page.waitForSelector('#results[data-state="ready"][data-mirror="1"]');
+  const mirrorApi = await apiKeys({ mirror: 'true' });
+  assert.deepEqual((await results()).map(segKey), mirrorApi.segments.map(segKey), 'mirrored results equal /api/search?mirror=true');
+  assert.ok(mirrorApi.total >= sum.total, 'a mirror search finds at least the plain segments');
+  const mirroredRows = await page.$$eval('#result-list .result[data-mirrored="true"]', (els) => els.length);
+  assert.equal(mirroredRows, mirrorApi.segments.filter((s) => s.mirrored).length, 'segments only the mirrored keys find are marked');
+  await page.uncheck('#mirror');
+  await page.waitForSelector('#results[data-state="ready"][data-mirror=""]');
+  ok(`order by file, narrowed to ${glob} (${narrowApi.total} segments), mirrored (${mirrorApi.total}, ${mirroredRows} marked), as /api/search answers`);
+  const clip = (await results())[0];
+  await page.locator('#result-list .result').first().locator('button.similar').click();
+  await page.waitForSelector(`#results[data-state="ready"][data-like="${segKey(clip)}"]`);
+  const liked = await results();
+  const likeApi = await apiGet('/api/like', { file: clip.file, start: clip.start, end: clip.end });
+  assert.deepEqual(liked.map(segKey), likeApi.segments.map(segKey), '"Find similar" lists what /api/like answers');
+  assert.ok(liked.slice(0, 5).some((s) => s.file === clip.file), `the clip's own take ${clip.file} is in the first five`);
+  ascending(await scoresShown(), 'similar results');
+  assert.ok((await page.textContent('#like-info')).includes(`Like ${clip.file}, frames ${clip.start}–${clip.end}`), 'the page says which clip it looks for');
+  await shot('04b-similar.png');
+  await page.click('#like-info button');
+  await page.waitForSelector(`#results[data-state="ready"][data-like=""][data-keys="${k1},${k2}"]`);
+  ok(`"Find similar" on ${segKey(clip)}: ${likeApi.total} candidates, ${liked.length} shown best first, its own take among the first five; back to the keys`);
+
   // --- Download a segment as BVH -------------------------------------------------------
   const row = page.locator('#result-list .result').first();
   const seg = {

@@ -15,7 +15,8 @@
 //! 30–70 % span), over the answer's distinct files in rank order (a file at its best segment):
 //! set precision (share of the files with the query's label, own take included, as issue 7's
 //! figure), precision@5 and @10 (share among the first 5 / 10 files, over as many as there are;
-//! the own take included), "others@5" (the same without the own take), average precision over
+//! the own take included), "ideal P@5" (the best P@5 any order of the same answer could give:
+//! what ranking alone can reach), "others@5" (the same without the own take), average precision over
 //! all takes of the label in the fold (MAP is its mean), own take in the top 5, and Choice
 //! (distinct files). Queries with an empty answer count as 0 for P@k and AP, and are left out of
 //! set precision.
@@ -168,6 +169,8 @@ fn walk(dir: &Path) -> Vec<PathBuf> {
 struct Q {
     set_prec: Option<f64>,
     p5: f64,
+    /// The best P@5 any order of the same answer could give (the answer's ceiling).
+    ideal5: f64,
     p10: f64,
     others5: Option<f64>,
     ap: f64,
@@ -202,9 +205,11 @@ fn figures(files: &[usize], own: usize, takes: &[&Take], total_files: usize) -> 
         }
     }
     let _ = total_files;
+    let found = files.iter().filter(|&&f| rel(f)).count();
     Q {
-        set_prec: Some(files.iter().filter(|&&f| rel(f)).count() as f64 / files.len() as f64),
+        set_prec: Some(found as f64 / files.len() as f64),
         p5: at(5),
+        ideal5: found.min(5) as f64 / files.len().min(5) as f64,
         p10: at(10),
         others5: (!others.is_empty())
             .then(|| others.iter().filter(|&&f| rel(f)).count() as f64 / others.len() as f64),
@@ -229,6 +234,7 @@ fn distinct(segments: impl IntoIterator<Item = u32>) -> Vec<usize> {
 struct M {
     set_prec: f64,
     p5: f64,
+    ideal5: f64,
     p10: f64,
     others5: f64,
     map: f64,
@@ -245,6 +251,7 @@ fn mean(qs: &[Q]) -> M {
     M {
         set_prec: opt(&|q| q.set_prec),
         p5: qs.iter().map(|q| q.p5).sum::<f64>() / n,
+        ideal5: qs.iter().map(|q| q.ideal5).sum::<f64>() / n,
         p10: qs.iter().map(|q| q.p10).sum::<f64>() / n,
         others5: opt(&|q| q.others5),
         map: qs.iter().map(|q| q.ap).sum::<f64>() / n,
@@ -404,6 +411,8 @@ pub fn run(o: &HeldOut, base: &Setting) {
     let mut chosen_rows: Vec<Vec<M>> = vec![Vec::new(); 4];
     let mut default_rows: Vec<Vec<M>> = vec![Vec::new(); 4];
     let mut choices: Vec<Chosen> = Vec::new();
+    // 2 keys at fixed wider T (not chosen): does ranking a larger answer beat T = 0?
+    let mut wider_rows: Vec<Vec<M>> = vec![Vec::new(); KEY_T_STEPS.len()];
     for fold in 0..k {
         let tune: Vec<&Take> = takes.iter().filter(|t| fold_of(&t.group) != fold).collect();
         let test: Vec<&Take> = takes.iter().filter(|t| fold_of(&t.group) == fold).collect();
@@ -444,6 +453,11 @@ pub fn run(o: &HeldOut, base: &Setting) {
                 .position(|&x| x == rank::DETOUR_WEIGHT)
                 .unwrap_or(0);
             default_rows[keys].push(mean(&per_w[w]));
+            if keys == 1 {
+                for (i, &t) in KEY_T_STEPS.iter().enumerate() {
+                    wider_rows[i].push(mean(&key_queries(&test, &bh, keys, t)[w]));
+                }
+            }
         }
         chosen_rows[3].push(mean(&clip_queries(&test, &bh, &like(c.clip.0, c.clip.1))));
         default_rows[3].push(mean(&clip_queries(&test, &bh, &LikeParams::default())));
@@ -456,9 +470,9 @@ pub fn run(o: &HeldOut, base: &Setting) {
         "clip (30–70 %)",
     ];
     println!(
-        "| query | parameters | set precision | P@5 | P@10 | others@5 | MAP | own in top 5 | Choice |"
+        "| query | parameters | set precision | P@5 | ideal P@5 | P@10 | others@5 | MAP | own in top 5 | Choice |"
     );
-    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     let cell = |ms: &[M], f: &dyn Fn(&M) -> f64| {
         let v: Vec<f64> = ms.iter().map(f).collect();
         let mean = v.iter().sum::<f64>() / v.len() as f64;
@@ -495,9 +509,10 @@ pub fn run(o: &HeldOut, base: &Setting) {
                 format!("chosen: {}", v.join("; "))
             };
             println!(
-                "| {name} | {params} | {} | {} | {} | {} | {} | {} | {} |",
+                "| {name} | {params} | {} | {} | {} | {} | {} | {} | {} | {} |",
                 cell(ms, &|m| m.set_prec),
                 cell(ms, &|m| m.p5),
+                cell(ms, &|m| m.ideal5),
                 cell(ms, &|m| m.p10),
                 cell(ms, &|m| m.others5),
                 cell(ms, &|m| m.map),
@@ -505,6 +520,24 @@ pub fn run(o: &HeldOut, base: &Setting) {
                 cell(ms, &|m| m.choice),
             );
         }
+    }
+    println!(
+        "\n2 keys at fixed T (default detour weight {}), held out:\n",
+        rank::DETOUR_WEIGHT
+    );
+    println!("| T (steps) | set precision | P@5 | ideal P@5 | P@10 | MAP | Choice |");
+    println!("| --- | --- | --- | --- | --- | --- | --- |");
+    for (i, t) in KEY_T_STEPS.iter().enumerate() {
+        let ms = &wider_rows[i];
+        println!(
+            "| {t} | {} | {} | {} | {} | {} | {} |",
+            cell(ms, &|m| m.set_prec),
+            cell(ms, &|m| m.p5),
+            cell(ms, &|m| m.ideal5),
+            cell(ms, &|m| m.p10),
+            cell(ms, &|m| m.map),
+            cell(ms, &|m| m.choice),
+        );
     }
     println!(
         "\nFigures: mean over the {k} folds' held-out takes (range of the fold means). \

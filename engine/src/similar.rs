@@ -217,8 +217,10 @@ pub fn candidates<'a>(
     })
 }
 
-/// Replaces every candidate's score by its DTW distance to the clip ([`dtw_scores`]) and
-/// keeps the best `limit` in `order`.
+/// Replaces every candidate's score by the DTW distance ([`dtw`], band [`DTW_BAND`], in units
+/// of `unit`) between the clip (as [`resample`] gives it) and the candidate's frames resampled
+/// alike, read from `vectors_of` (frame-major, `dim` floats each; missing frames score
+/// `f32::INFINITY`), and keeps the best `limit` in `order`.
 pub fn rerank<'a>(
     clip: &[f32],
     dim: usize,
@@ -228,51 +230,38 @@ pub fn rerank<'a>(
     limit: usize,
     vectors_of: impl Fn(FileId) -> Option<&'a [f32]>,
 ) {
-    let cands: Vec<Candidate> = scored
+    let len = clip.len() / dim.max(1);
+    let seqs: Vec<Option<Vec<f32>>> = scored
         .iter()
-        .map(|c| Candidate {
-            file: c.segment.file,
-            start: c.segment.start,
-            end: c.segment.end,
+        .map(|c| {
+            let s = c.segment;
+            vectors_of(s.file).and_then(|v| resample(v, dim, s.start, s.end, len))
         })
         .collect();
-    for (c, score) in scored
-        .iter_mut()
-        .zip(dtw_scores(clip, dim, unit, &cands, vectors_of))
-    {
-        c.score = score;
-    }
-    rank::best(scored, order, limit);
+    rerank_sequences(clip, dim, unit, scored, &seqs, order, limit);
 }
 
-/// A candidate segment with the file it lies in.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Candidate {
-    pub file: FileId,
-    pub start: u32,
-    pub end: u32,
-}
-
-/// The DTW score of every candidate against the clip (`clip` as [`resample`] gives it),
-/// in units of `unit` (d̃); `vectors_of` gives a file's posture vectors (frame-major, `dim`
-/// floats each). A candidate whose frames are missing scores `f32::INFINITY`.
-pub fn dtw_scores<'a>(
+/// [`rerank`] with each candidate's frames already resampled to the clip's length
+/// (`seqs[i]` for `scored[i]`; `None` when its frames are missing: it scores
+/// `f32::INFINITY`). A server reading the vectors from its store resamples each candidate as
+/// its take goes by, instead of holding whole takes.
+pub fn rerank_sequences(
     clip: &[f32],
     dim: usize,
     unit: f32,
-    candidates: &[Candidate],
-    vectors_of: impl Fn(FileId) -> Option<&'a [f32]>,
-) -> Vec<f32> {
-    let len = clip.len() / dim.max(1);
+    scored: &mut Vec<Scored>,
+    seqs: &[Option<Vec<f32>>],
+    order: Order,
+    limit: usize,
+) {
     let unit = if unit > 0.0 { unit } else { 1.0 };
-    candidates
-        .iter()
-        .map(|c| {
-            vectors_of(c.file)
-                .and_then(|v| resample(v, dim, c.start, c.end, len))
-                .map_or(f32::INFINITY, |seq| dtw(clip, &seq, dim, DTW_BAND) / unit)
-        })
-        .collect()
+    for (c, seq) in scored.iter_mut().zip(seqs) {
+        c.score = seq
+            .as_ref()
+            .filter(|q| q.len() == clip.len())
+            .map_or(f32::INFINITY, |q| dtw(clip, q, dim, DTW_BAND) / unit);
+    }
+    rank::best(scored, order, limit);
 }
 
 #[cfg(test)]
@@ -320,24 +309,15 @@ mod tests {
     fn scores_in_units_and_missing_files() {
         let clip = resample(&[0.0, 1.0, 2.0], 1, 0, 2, 8).unwrap();
         let other = [0.0, 0.0, 1.0, 2.0, 9.0];
-        let cands = [
-            Candidate {
-                file: 1,
-                start: 1,
-                end: 3,
-            },
-            Candidate {
-                file: 1,
-                start: 2,
-                end: 4,
-            },
-            Candidate {
-                file: 2,
-                start: 0,
-                end: 1,
-            },
-        ];
-        let s = dtw_scores(&clip, 1, 0.5, &cands, |f| (f == 1).then_some(&other[..]));
+        let seg = |file, start, end| Scored {
+            segment: Segment { file, start, end },
+            score: 0.0,
+        };
+        let mut scored = vec![seg(1, 1, 3), seg(1, 2, 4), seg(2, 0, 1)];
+        rerank(&clip, 1, 0.5, &mut scored, Order::File, 10, |f| {
+            (f == 1).then_some(&other[..])
+        });
+        let s: Vec<f32> = scored.iter().map(|c| c.score).collect();
         assert_eq!(s[0], 0.0);
         assert!(s[1] > 1.0);
         assert!(s[2].is_infinite());

@@ -198,27 +198,41 @@ impl Archive {
                 g.map().median_neighbour_distance(),
             )
         };
-        // Outside the lock: read the vectors (one transaction) and warp.
-        let mut ids: Vec<FileId> = found.best.iter().map(|c| c.segment.file).collect();
+        // Outside the lock: read the vectors (one transaction), resampling each candidate
+        // (and the clip) as its take goes by, then warp.
+        let mut by_file: Vec<(FileId, usize)> = found
+            .best
+            .iter()
+            .enumerate()
+            .map(|(i, c)| (c.segment.file, i))
+            .collect();
+        by_file.sort_unstable();
+        let mut ids: Vec<FileId> = by_file.iter().map(|&(f, _)| f).collect();
         ids.push(own);
         ids.sort_unstable();
         ids.dedup();
-        let mut vectors: HashMap<FileId, Vec<f32>> = HashMap::with_capacity(ids.len());
+        let len = similar::DTW_LEN;
+        let mut seqs: Vec<Option<Vec<f32>>> = vec![None; found.best.len()];
+        let mut query = None;
         self.store.visit_vectors(&ids, &mut |id, v| {
-            vectors.insert(id, v.to_vec());
+            if id == own {
+                query = similar::resample(v, pose::DIM, clip.start, clip.end, len);
+            }
+            let from = by_file.partition_point(|&(f, _)| f < id);
+            for &(_, i) in by_file[from..].iter().take_while(|&&(f, _)| f == id) {
+                let seg = found.best[i].segment;
+                seqs[i] = similar::resample(v, pose::DIM, seg.start, seg.end, len);
+            }
         })?;
-        let query = vectors
-            .get(&own)
-            .and_then(|v| similar::resample(v, pose::DIM, clip.start, clip.end, similar::DTW_LEN))
-            .ok_or_else(|| Error::Changed(clip.file.clone()))?;
-        similar::rerank(
+        let query = query.ok_or_else(|| Error::Changed(clip.file.clone()))?;
+        similar::rerank_sequences(
             &query,
             pose::DIM,
             unit,
             &mut found.best,
+            &seqs,
             like.order,
             like.limit,
-            |f| vectors.get(&f).map(Vec::as_slice),
         );
         let segments = found
             .best

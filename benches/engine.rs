@@ -7,7 +7,7 @@
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use motionmap_engine::bmu::BmuSearcher;
 use motionmap_engine::index::{self, Index, Query};
-use motionmap_engine::som::{self, Init, TrainConfig, Trainer};
+use motionmap_engine::som::{self, Cooling, Init, TrainConfig, Trainer};
 use motionmap_engine::{bvh, pose, samples};
 use std::hint::black_box;
 use std::time::Duration;
@@ -87,6 +87,7 @@ fn benches(c: &mut Criterion) {
             ny: 21,
             epochs: 1000,
             trainer,
+            cooling: Cooling::Linear,
             init: Init::Pca,
             seed: 1,
         };
@@ -106,6 +107,7 @@ fn benches(c: &mut Criterion) {
         ny: 21,
         epochs: 1000,
         trainer: Trainer::Online,
+        cooling: Cooling::Linear,
         init: Init::Pca,
         seed: 1,
     };

@@ -47,7 +47,7 @@ mod heldout;
 use motionmap_engine::bmu::BmuSearcher;
 use motionmap_engine::index::{self, Index, Query};
 use motionmap_engine::map::Map;
-use motionmap_engine::som::{self, Init, TrainConfig, Trainer};
+use motionmap_engine::som::{self, Cooling, Init, TrainConfig, Trainer};
 use motionmap_engine::{bvh, pose, samples};
 use rayon::prelude::*;
 use std::fmt::Write as _;
@@ -65,7 +65,11 @@ cargo bench --bench eval -- [OPTIONS]
   --grid NXxNY|auto        grid (default auto, the daemon's: about two nodes per sample;
                            the paper's is 21x21)
   --target N               samples wanted, ε by bisection (default 436)
-  --epochs N               training epochs (default 1000)
+  --epochs N[:COOLING][,...]
+                           training epochs and σ cooling, linear or geometric (default the
+                           trainer's: batch 40 geometric, online 1000 linear); a list with
+                           --heldout compares them held out (one row each, the default query
+                           parameters, differences to the first row)
   --seeds N                average over training seeds 0..N (online only; default 1)
   --velocity off|auto|auto*F|SECONDS
                            append w × joint velocities (pose::velocity_vectors); auto balances
@@ -87,6 +91,8 @@ cargo bench --bench eval -- [OPTIONS]
   --group-regex RE         (--heldout) fold group = first capture of RE on the file name
                            (default the JSON's `style`, else the file)
   --folds K                (--heldout) folds over the groups (default 3)
+  --partitions P           (--heldout with a list of --epochs) repeat the folds over P
+                           seeded splits of the groups (default 1)
 ";
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -106,7 +112,10 @@ struct Setting {
     /// `None`: `som::default_grid` of the sample count.
     grid: Option<(usize, usize)>,
     target: usize,
-    epochs: usize,
+    /// `None`: the trainer's default epochs.
+    epochs: Option<usize>,
+    /// `None`: the trainer's default cooling.
+    cooling: Option<Cooling>,
     velocity: Velocity,
     /// Weight (seconds) of the pelvis' travel velocity in the posture frame; 0: off.
     travel: f32,
@@ -128,8 +137,11 @@ impl Setting {
             },
             self.target
         );
-        if self.epochs != 1000 {
-            let _ = write!(s, ", {} epochs", self.epochs);
+        if let Some(e) = self.epochs {
+            let _ = write!(s, ", {e} epochs");
+        }
+        if let Some(c) = self.cooling {
+            let _ = write!(s, ", {} cooling", c.name());
         }
         match self.velocity {
             Velocity::Off => {}
@@ -159,6 +171,9 @@ struct Options {
     detail_step: usize,
     sweep: Option<String>,
     heldout: Option<heldout::HeldOut>,
+    /// `--epochs` values; more than one only with `--heldout`.
+    epochs: Vec<(Option<usize>, Option<Cooling>)>,
+    partitions: usize,
 }
 
 fn parse_args() -> Result<Options, String> {
@@ -169,7 +184,8 @@ fn parse_args() -> Result<Options, String> {
             init: Init::Pca,
             grid: None,
             target: 436,
-            epochs: 1000,
+            epochs: None,
+            cooling: None,
             velocity: Velocity::Off,
             travel: pose::TRAVEL_WEIGHT,
             joints: Vec::new(),
@@ -180,6 +196,8 @@ fn parse_args() -> Result<Options, String> {
         detail_step: 0,
         sweep: None,
         heldout: None,
+        epochs: vec![(None, None)],
+        partitions: 1,
     };
     let mut held = heldout::HeldOut {
         data: None,
@@ -233,7 +251,17 @@ fn parse_args() -> Result<Options, String> {
                 }
             }
             "--target" => o.base.target = num(&value()?)?.max(1.0) as usize,
-            "--epochs" => o.base.epochs = num(&value()?)? as usize,
+            "--epochs" => {
+                o.epochs = value()?
+                    .split(',')
+                    .map(|v| {
+                        let (e, c) = v.split_once(':').map_or((v, None), |(e, c)| (e, Some(c)));
+                        let c = c.map(|c| c.parse::<Cooling>()).transpose()?;
+                        Ok((Some(num(e)? as usize), c))
+                    })
+                    .collect::<Result<_, String>>()?;
+                (o.base.epochs, o.base.cooling) = o.epochs[0];
+            }
             "--seeds" => o.seeds = (num(&value()?)? as u64).max(1),
             "--velocity" => {
                 let v = value()?;
@@ -278,6 +306,7 @@ fn parse_args() -> Result<Options, String> {
             "--label-regex" => held.label_regex = Some(value()?),
             "--group-regex" => held.group_regex = Some(value()?),
             "--folds" => held.folds = num(&value()?)? as usize,
+            "--partitions" => o.partitions = (num(&value()?)? as usize).max(1),
             "--sweep" => {
                 let v = value()?;
                 if !["params", "velocity", "epochs"].contains(&v.as_str()) {
@@ -301,6 +330,8 @@ fn parse_args() -> Result<Options, String> {
     o.base.label = o.base.describe();
     if want_held || held.data.is_some() || held.label_regex.is_some() {
         o.heldout = Some(held);
+    } else if o.epochs.len() > 1 {
+        return Err("a list of --epochs needs --heldout".into());
     }
     Ok(o)
 }
@@ -463,12 +494,12 @@ fn build(vectors: &[Vec<f32>], dim: usize, s: &Setting, seed: u64) -> Built {
         .collect();
     let eps = samples::eps_for_target(dim, &input, s.target);
     let set = samples::select(dim, eps, &input);
-    let mut cfg = TrainConfig::for_samples(set.len());
+    let mut cfg = TrainConfig::for_trainer(set.len(), s.trainer);
     if let Some((nx, ny)) = s.grid {
         (cfg.nx, cfg.ny) = (nx, ny);
     }
-    cfg.epochs = s.epochs;
-    cfg.trainer = s.trainer;
+    cfg.epochs = s.epochs.unwrap_or(cfg.epochs);
+    cfg.cooling = s.cooling.unwrap_or(cfg.cooling);
     cfg.init = s.init;
     cfg.seed = seed;
     let t = Instant::now();
@@ -1001,7 +1032,8 @@ fn sweep_settings(kind: &str, base: &Setting) -> Vec<Setting> {
                     s.trainer = Trainer::Batch;
                     s.grid = Some((30, 30));
                     s.travel = 0.5;
-                    s.epochs = e;
+                    s.epochs = Some(e);
+                    s.cooling = Some(Cooling::Linear);
                 })
             })
             .collect();
@@ -1135,7 +1167,23 @@ fn main() {
                 .join(" "),
             today()
         );
-        heldout::run(h, &o.base);
+        if o.epochs.len() > 1 {
+            let settings: Vec<Setting> = o
+                .epochs
+                .iter()
+                .map(|&(e, c)| {
+                    let mut s = o.base.clone();
+                    (s.epochs, s.cooling) = (e, c);
+                    let e = e.unwrap_or(s.trainer.default_epochs());
+                    let c = c.unwrap_or(s.trainer.default_cooling());
+                    s.label = format!("{e} epochs, {}", c.name());
+                    s
+                })
+                .collect();
+            heldout::sweep(h, &settings, 0, o.partitions);
+        } else {
+            heldout::run(h, &o.base);
+        }
         eprintln!("eval done in {:.1} s", t.elapsed().as_secs_f64());
         return;
     }

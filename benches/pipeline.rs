@@ -8,7 +8,8 @@
 //! `-- --daemon-1m` runs only the daemon on the 1 M archive (the search and clip latency tables).
 //! `-- --scale` runs only the real daemon's cold start on growing archives (a mixed 80 k
 //! one of 600 takes, then 100 k to 5 M frames: `motionmap_tests::scale_archive`) and prints
-//! how time and memory grow, stage by stage from the daemon's log.
+//! how time and memory grow, stage by stage from the daemon's log (`MM_SCALE_FRAMES=100000`
+//! for one size; `MM_SCALE_EPOCHS=1000` adds the shared and 80 k rows at that many epochs).
 
 use motionmap_client::Client;
 use motionmap_daemon::store::{FileRecord, FileState, IndexedTake, Store};
@@ -346,13 +347,13 @@ fn log_figure(log: &str, line: &str, key: &str) -> Option<f64> {
 }
 
 /// The daemon's cold start on `archive` until settled: one row of the scaling table.
-async fn cold_start_row(label: &str, archive: &Path, files: usize) {
+async fn cold_start_row(label: &str, archive: &Path, files: usize, flags: &[&str]) {
     let landed = archive.join("landed-by-bench.bvh");
     let _ = std::fs::remove_file(&landed);
     let dir = temp_dir("bench-scale");
     let db = dir.join("index.redb");
     let t0 = Instant::now();
-    let daemon = Daemon::start(archive, &db, &[]);
+    let daemon = Daemon::start(archive, &db, flags);
     let client = Client::connect(&daemon.url).await.unwrap();
     let s = loop {
         let s = client.status().await.unwrap();
@@ -469,16 +470,25 @@ async fn scaling() {
         let files = shared_takes().expect("the shared takes");
         (files[0].parent().unwrap().to_path_buf(), files.len())
     };
-    cold_start_row("shared Bandai-1", &shared_dir, shared).await;
+    cold_start_row("shared Bandai-1", &shared_dir, shared, &[]).await;
     let (dir, files) = mixed_archive();
-    cold_start_row("mixed 80 k (shared + synthetic)", &dir, files).await;
+    cold_start_row("mixed 80 k (shared + synthetic)", &dir, files, &[]).await;
+    // MM_SCALE_EPOCHS=1000: the same two archives with that many epochs (the batch default
+    // before issue 14 was 1000, linear cooling), for a before/after in one run.
+    if let Ok(e) = std::env::var("MM_SCALE_EPOCHS") {
+        let flags = ["--epochs", e.as_str()];
+        let shared_label = format!("shared Bandai-1, --epochs {e}");
+        cold_start_row(&shared_label, &shared_dir, shared, &flags).await;
+        let mixed_label = format!("mixed 80 k, --epochs {e}");
+        cold_start_row(&mixed_label, &dir, files, &flags).await;
+    }
     let sizes: Vec<usize> = std::env::var("MM_SCALE_FRAMES")
         .ok()
         .map(|v| v.split(',').filter_map(|x| x.trim().parse().ok()).collect())
         .unwrap_or_else(|| vec![100_000, 300_000, 1_000_000, 2_000_000, 5_000_000]);
     for frames in sizes {
         let (dir, files) = scale_archive(frames);
-        cold_start_row(&format!("{:.1} M", frames as f64 / 1e6), &dir, files).await;
+        cold_start_row(&format!("{:.1} M", frames as f64 / 1e6), &dir, files, &[]).await;
     }
 }
 

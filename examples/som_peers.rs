@@ -20,7 +20,7 @@
 //! All arrays are little-endian float32 `.npy` (format 1.0, C order).
 
 use motionmap_engine::map::Map;
-use motionmap_engine::som::{self, Init, TrainConfig, Trainer};
+use motionmap_engine::som::{self, Cooling, Init, TrainConfig, Trainer};
 use motionmap_engine::{bvh, pose, samples};
 use rayon::prelude::*;
 use serde_json::json;
@@ -176,6 +176,7 @@ fn train(dir: &Path) {
                 ny: w.ny,
                 epochs: w.epochs,
                 trainer,
+                cooling: Cooling::Linear,
                 init,
                 seed: 0,
             };

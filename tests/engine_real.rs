@@ -150,7 +150,7 @@ fn sample_selection_equals_the_brute_force_scan() {
 
 #[test]
 fn a_trained_21x21_map_of_the_shared_takes_meets_its_quality_bounds() {
-    use motionmap_engine::som::{self, Init, TrainConfig, Trainer};
+    use motionmap_engine::som::{self, Cooling, Init, TrainConfig, Trainer};
     let Some(takes) = takes() else { return };
     let input: Vec<(u32, &[f32])> = takes
         .iter()
@@ -170,6 +170,7 @@ fn a_trained_21x21_map_of_the_shared_takes_meets_its_quality_bounds() {
             ny: 21,
             epochs: 1000,
             trainer,
+            cooling: Cooling::Linear,
             init,
             seed: 1,
         };

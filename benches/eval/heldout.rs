@@ -377,24 +377,31 @@ fn like(keys: usize, t_steps: f32) -> LikeParams {
     }
 }
 
+fn label_count(takes: &[Take]) -> usize {
+    let mut labels: BTreeMap<&str, usize> = BTreeMap::new();
+    for t in takes {
+        *labels.entry(&t.label).or_default() += 1;
+    }
+    labels.len()
+}
+
+/// The distinct groups of `takes`, sorted (fold f holds the groups at positions ≡ f mod k).
+fn groups_of(takes: &[Take]) -> Vec<String> {
+    let mut g: Vec<String> = takes.iter().map(|t| t.group.clone()).collect();
+    g.sort();
+    g.dedup();
+    g
+}
+
 /// Runs the held-out evaluation and prints its report.
 pub fn run(o: &HeldOut, base: &Setting) {
     let takes = load(o);
-    let groups: Vec<String> = {
-        let mut g: Vec<String> = takes.iter().map(|t| t.group.clone()).collect();
-        g.sort();
-        g.dedup();
-        g
-    };
+    let groups = groups_of(&takes);
     let k = o.folds.clamp(2, groups.len().max(2));
-    let mut labels: BTreeMap<&str, usize> = BTreeMap::new();
-    for t in &takes {
-        *labels.entry(&t.label).or_default() += 1;
-    }
     println!(
         "## Held-out figures ({} takes, {} labels, {} groups in {k} folds)\n",
         takes.len(),
-        labels.len(),
+        label_count(&takes),
         groups.len()
     );
     let fold_of = |g: &str| groups.iter().position(|x| x == g).unwrap() % k;
@@ -514,5 +521,165 @@ pub fn run(o: &HeldOut, base: &Setting) {
             .collect::<Vec<_>>()
             .join(", ")
             + ", …"
+    );
+}
+
+/// One training setting's held-out figures with the daemon's default query parameters.
+struct SweepRow {
+    label: String,
+    /// Per fold map (partitions × folds): 1, 2, 3 keys, clip.
+    maps: Vec<[M; 4]>,
+    /// Training seconds of the fold maps, summed.
+    train_secs: f64,
+    qe: f64,
+    te: f64,
+}
+
+/// `groups` in the order of partition `p`: the sorted order for 0 (the folds of [`run`]), a
+/// seeded shuffle otherwise.
+fn partition(groups: &[String], p: usize) -> Vec<String> {
+    let mut g = groups.to_vec();
+    let mut state = p as u64;
+    for i in (1..g.len()).rev() {
+        if p == 0 {
+            break;
+        }
+        state = state
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        g.swap(i, (state >> 33) as usize % (i + 1));
+    }
+    g
+}
+
+/// Mean and standard error of `v`.
+fn mean_se(v: &[f64]) -> (f64, f64) {
+    let n = v.len() as f64;
+    let m = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+    (m, (var / n).sqrt())
+}
+
+/// Training settings compared held out (`--heldout --epochs LIST`): for every setting and fold
+/// a map is trained on the fold's own takes and queried with the daemon's default parameters
+/// (T = 0 and the default detour weight for keys, the default clip parameters), so each row
+/// is what the daemon would serve after that training. No parameter is chosen, so there is
+/// nothing to tune on the other folds. `partitions` > 1 repeats the folds over other seeded
+/// splits of the groups: more maps, a smaller standard error. Each row also gives its paired
+/// difference to the `baseline` row (same fold maps' takes), mean ± standard error.
+pub fn sweep(o: &HeldOut, settings: &[Setting], baseline: usize, partitions: usize) {
+    let takes = load(o);
+    let groups = groups_of(&takes);
+    let k = o.folds.clamp(2, groups.len().max(2));
+    let frames: usize = takes.iter().map(|t| t.vectors.len() / pose::DIM).sum();
+    println!(
+        "## Held-out training sweep ({} takes, {frames} frames, {} labels, {} groups in {k} \
+         folds, {partitions} partition(s))\n",
+        takes.len(),
+        label_count(&takes),
+        groups.len()
+    );
+    let detour = DETOUR_WEIGHTS
+        .iter()
+        .position(|&x| x == rank::DETOUR_WEIGHT)
+        .unwrap_or(0);
+    let mut tests: Vec<Vec<&Take>> = Vec::new();
+    for p in 0..partitions.max(1) {
+        let order = partition(&groups, p);
+        let fold_of = |g: &str| order.iter().position(|x| x == g).unwrap() % k;
+        for fold in 0..k {
+            tests.push(takes.iter().filter(|t| fold_of(&t.group) == fold).collect());
+        }
+    }
+    let mut rows = Vec::new();
+    let mut grids = Vec::new();
+    for s in settings {
+        let mut row = SweepRow {
+            label: s.label.clone(),
+            maps: Vec::new(),
+            train_secs: 0.0,
+            qe: 0.0,
+            te: 0.0,
+        };
+        for test in &tests {
+            let b = build_on(test, s);
+            row.train_secs += b.train_secs;
+            row.qe += b.qe as f64 / tests.len() as f64;
+            row.te += b.te as f64 / tests.len() as f64;
+            if rows.is_empty() {
+                grids.push((b.samples, b.map.nx, b.map.ny));
+            }
+            let mut ms = [M::default(); 4];
+            for (keys, m) in ms.iter_mut().take(3).enumerate() {
+                *m = mean(&key_queries(test, &b, keys, 0.0)[detour]);
+            }
+            ms[3] = mean(&clip_queries(test, &b, &LikeParams::default()));
+            row.maps.push(ms);
+        }
+        eprintln!("{}: {:.2} s training", row.label, row.train_secs);
+        rows.push(row);
+    }
+    let (lo, hi) = (
+        grids.iter().map(|g| g.0).min().unwrap_or(0),
+        grids.iter().map(|g| g.0).max().unwrap_or(0),
+    );
+    let big = grids
+        .iter()
+        .max_by_key(|g| g.0)
+        .copied()
+        .unwrap_or_default();
+    println!(
+        "{} fold maps per row, {lo}–{hi} samples (largest grid {} × {}). Baseline for Δ: `{}`.\n",
+        grids.len(),
+        big.1,
+        big.2,
+        rows[baseline].label
+    );
+    println!(
+        "| training | train s | QE | TE | 1-key set prec | 2-key set prec | Δ 2-key set prec | 2-key P@5 | Δ 2-key P@5 | 2-key MAP | 3-key set prec | clip set prec | clip P@5 | Δ clip P@5 | 2-key worst fold |"
+    );
+    println!(
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+    );
+    let col = |r: &SweepRow, q: usize, f: &dyn Fn(&M) -> f64| -> Vec<f64> {
+        r.maps.iter().map(|ms| f(&ms[q])).collect()
+    };
+    let delta = |r: &SweepRow, q: usize, f: &dyn Fn(&M) -> f64| {
+        let d: Vec<f64> = col(r, q, f)
+            .iter()
+            .zip(col(&rows[baseline], q, f))
+            .map(|(a, b)| a - b)
+            .collect();
+        let (m, se) = mean_se(&d);
+        format!("{m:+.3} ± {se:.3}")
+    };
+    for r in &rows {
+        let avg = |q: usize, f: &dyn Fn(&M) -> f64| mean_se(&col(r, q, f)).0;
+        let worst = col(r, 1, &|m| m.set_prec)
+            .into_iter()
+            .fold(f64::INFINITY, f64::min);
+        println!(
+            "| {} | {:.3} | {:.4} | {:.3} | {:.3} | {:.3} | {} | {:.3} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {worst:.3} |",
+            r.label,
+            r.train_secs,
+            r.qe,
+            r.te,
+            avg(0, &|m| m.set_prec),
+            avg(1, &|m| m.set_prec),
+            delta(r, 1, &|m| m.set_prec),
+            avg(1, &|m| m.p5),
+            delta(r, 1, &|m| m.p5),
+            avg(1, &|m| m.map),
+            avg(2, &|m| m.set_prec),
+            avg(3, &|m| m.set_prec),
+            avg(3, &|m| m.p5),
+            delta(r, 3, &|m| m.p5),
+        );
+    }
+    println!(
+        "\nFigures: mean over the fold maps (each trained on its fold's own takes, queried with \
+         the default parameters); Δ: paired difference to the baseline row over the same fold \
+         maps, mean ± standard error; train s: all fold maps' training, summed; QE/TE: mean of \
+         the fold maps' on their samples."
     );
 }

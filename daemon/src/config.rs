@@ -3,7 +3,7 @@
 
 use clap::Parser;
 use motionmap_engine::rig::Aliases;
-use motionmap_engine::som::{self, Trainer};
+use motionmap_engine::som::Trainer;
 use serde::{Deserialize, Deserializer};
 use std::collections::BTreeMap;
 use std::net::SocketAddr;
@@ -35,7 +35,7 @@ pub struct Config {
     #[arg(long, env = "MOTIONMAP_DEMO")]
     #[serde(default)]
     pub demo: bool,
-    /// Epochs for map training [default: 1000].
+    /// Epochs for map training [default: 40 for the batch trainer, 1000 for the online one].
     #[arg(long, env = "MOTIONMAP_EPOCHS")]
     pub epochs: Option<usize>,
     /// Trainer for map training: batch or online (the paper's) [default: batch].
@@ -234,9 +234,11 @@ impl Config {
         .map_err(|e| format!("[aliases]: {e}"))
     }
 
-    /// Training epochs with their default.
+    /// Training epochs with their default: the configured trainer's
+    /// ([`Trainer::default_epochs`]).
     pub fn epochs(&self) -> usize {
-        self.epochs.unwrap_or(som::DEFAULT_EPOCHS)
+        self.epochs
+            .unwrap_or(self.trainer.unwrap_or_default().default_epochs())
     }
 
     /// `--poll` as a duration.
@@ -343,6 +345,15 @@ mod tests {
             .with_file()
             .unwrap();
         assert_eq!((cfg.trainer, cfg.epochs()), (Some(Trainer::Online), 1000));
+        std::fs::write(&path, "archive = \"/a\"\n").unwrap();
+        let cfg = Config::try_parse_from(["motionmapd", "--config", path.to_str().unwrap()])
+            .unwrap()
+            .with_file()
+            .unwrap();
+        assert_eq!(
+            (cfg.trainer, cfg.epochs()),
+            (None, motionmap_engine::som::BATCH_EPOCHS)
+        );
         std::fs::write(&path, "archive = \"/a\"\ntrainer = \"som\"\n").unwrap();
         let e = Config::try_parse_from(["motionmapd", "--config", path.to_str().unwrap()])
             .unwrap()

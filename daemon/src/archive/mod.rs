@@ -31,7 +31,7 @@ use motionmap_engine::index::{self, Index};
 use motionmap_engine::levels::Level;
 use motionmap_engine::rig::Aliases;
 use motionmap_engine::samples::{SampleSet, Source};
-use motionmap_engine::som::{self, Trainer};
+use motionmap_engine::som::Trainer;
 use motionmap_engine::{pose, take};
 use state::Writer;
 use std::path::{Path, PathBuf};
@@ -50,24 +50,14 @@ pub enum Event {
 }
 
 /// Defaults for training, from the daemon's configuration.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct TrainDefaults {
-    pub epochs: usize,
+    /// `None`: the trainer's own ([`Trainer::default_epochs`]).
+    pub epochs: Option<usize>,
     pub trainer: Trainer,
     /// Samples wanted for the first map; `None` picks [`motionmap_engine::samples::default_target`].
     pub target_samples: Option<usize>,
     pub seed: u64,
-}
-
-impl Default for TrainDefaults {
-    fn default() -> Self {
-        TrainDefaults {
-            epochs: som::DEFAULT_EPOCHS,
-            trainer: Trainer::default(),
-            target_samples: None,
-            seed: 0,
-        }
-    }
 }
 
 /// Counts for `status`.

@@ -177,12 +177,15 @@ impl Archive {
         opts: &Retrain,
         progress: &mut dyn FnMut(&Progress),
     ) -> Result<Trained> {
-        let mut config = TrainConfig::for_samples(set.len());
+        let trainer = opts.trainer.unwrap_or(self.defaults.trainer);
+        let mut config = TrainConfig::for_trainer(set.len(), trainer);
         if let Some((nx, ny)) = opts.grid {
             (config.nx, config.ny) = (nx, ny);
         }
-        config.epochs = opts.epochs.unwrap_or(self.defaults.epochs);
-        config.trainer = opts.trainer.unwrap_or(self.defaults.trainer);
+        config.epochs = opts
+            .epochs
+            .or(self.defaults.epochs)
+            .unwrap_or(config.epochs);
         config.seed = self.defaults.seed;
         let mut last = Instant::now();
         let map = som::train(set.vectors(), pose::DIM, &config, &mut |epoch, epochs| {

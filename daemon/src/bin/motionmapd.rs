@@ -98,7 +98,7 @@ fn open_archive(cfg: &Config, db_path: &Path) -> anyhow::Result<Arc<Archive>> {
         );
     }
     let defaults = TrainDefaults {
-        epochs: cfg.epochs(),
+        epochs: cfg.epochs,
         trainer: cfg.trainer.unwrap_or_default(),
         target_samples: cfg.target_samples,
         seed: cfg.seed.unwrap_or(0),

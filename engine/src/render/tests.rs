@@ -903,6 +903,7 @@ fn write_samples() {
         ny: 21,
         epochs: 200,
         trainer: crate::som::Trainer::Batch,
+        cooling: crate::som::Cooling::Linear,
         init: crate::som::Init::Pca,
         seed: 1,
     };

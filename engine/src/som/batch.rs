@@ -4,7 +4,7 @@
 
 use rayon::prelude::*;
 
-use super::{BATCH_CUTOFF, BATCH_MIN_WEIGHT, SomError, TrainConfig, gaussian_table, sigma};
+use super::{BATCH_CUTOFF, BATCH_MIN_WEIGHT, SomError, TrainConfig, gaussian_table};
 use crate::bmu::Blocked;
 
 pub(super) fn train_batch(
@@ -39,7 +39,7 @@ pub(super) fn train_batch(
             }
             a[dim] += 1.0;
         }
-        let g = gaussian_table(sigma(t, cfg.epochs, nx, ny), nx.max(ny));
+        let g = gaussian_table(cfg.cooling.sigma(t, cfg.epochs, nx, ny), nx.max(ny));
         let reach = g.iter().rposition(|&v| v >= BATCH_CUTOFF).unwrap_or(0);
         // Rows: rows[j][i] = Σ_i' g(|i − i'|)·acc[j][i'] (nodes without samples add nothing).
         rows.par_chunks_mut(nx * w)

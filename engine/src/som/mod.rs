@@ -20,9 +20,11 @@ use crate::map::Map;
 
 mod batch;
 mod online;
+mod schedule;
 
 use batch::train_batch;
 use online::train_online;
+pub use schedule::Cooling;
 
 /// Which training algorithm to run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -38,6 +40,24 @@ pub enum Trainer {
 impl Trainer {
     /// Both trainers, the default first.
     pub const ALL: [Trainer; 2] = [Trainer::Batch, Trainer::Online];
+
+    /// Epochs of a training with this trainer unless asked otherwise: [`ONLINE_EPOCHS`] or
+    /// [`BATCH_EPOCHS`].
+    pub fn default_epochs(self) -> usize {
+        match self {
+            Trainer::Online => ONLINE_EPOCHS,
+            Trainer::Batch => BATCH_EPOCHS,
+        }
+    }
+
+    /// The σ schedule of this trainer: the paper's linear one for the online trainer,
+    /// [`Cooling::Geometric`] for the batch one.
+    pub fn default_cooling(self) -> Cooling {
+        match self {
+            Trainer::Online => Cooling::Linear,
+            Trainer::Batch => Cooling::Geometric,
+        }
+    }
 
     /// The one name of a trainer, in flags, config files, generation records and messages:
     /// `online` or `batch`.
@@ -67,8 +87,17 @@ impl std::str::FromStr for Trainer {
     }
 }
 
-/// Epochs (n_t) of a training unless asked otherwise: the paper's 1000.
-pub const DEFAULT_EPOCHS: usize = 1000;
+/// Epochs (n_t) of an online training unless asked otherwise: the paper's 1000.
+pub const ONLINE_EPOCHS: usize = 1000;
+
+/// Epochs of a batch training unless asked otherwise. With [`Cooling::Geometric`], 60 epochs
+/// gave held-out retrieval figures within the folds' noise of 1000 linear epochs (the
+/// previous default; no figure lower by more than 0.005, no worst fold lower) on the shared
+/// takes and on two labelled synthetic archives, and a quantisation error within 1 % on the
+/// 80 k-frame mixed archive, at 1/16 of the time; 40 epochs were as good on average but with
+/// a worse worst fold (`cargo bench --bench eval -- --heldout --epochs ...`,
+/// docs/notes/issue-14.md).
+pub const BATCH_EPOCHS: usize = 60;
 
 /// The model vectors a training starts from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -93,22 +122,31 @@ pub struct TrainConfig {
     /// n_t, the number of epochs (passes over the samples). 0 returns the initial map.
     pub epochs: usize,
     pub trainer: Trainer,
+    /// How σ cools over the epochs.
+    pub cooling: Cooling,
     pub init: Init,
     /// Seeds the online trainer's shuffles.
     pub seed: u64,
 }
 
 impl TrainConfig {
-    /// The defaults for `n_samples` samples: [`default_grid`], [`DEFAULT_EPOCHS`], batch, PCA
-    /// initialisation, seed 0 (chosen with `cargo bench --bench eval`: the batch trainer on
-    /// about two nodes per sample gave the best content precision on the labelled takes).
+    /// The defaults for `n_samples` samples: [`default_grid`], the batch trainer with its
+    /// epochs and cooling, PCA initialisation, seed 0 (chosen with `cargo bench --bench
+    /// eval`: the batch trainer on about two nodes per sample gave the best content precision
+    /// on the labelled takes).
     pub fn for_samples(n_samples: usize) -> TrainConfig {
+        TrainConfig::for_trainer(n_samples, Trainer::default())
+    }
+
+    /// [`TrainConfig::for_samples`] with `trainer` and its default epochs and cooling.
+    pub fn for_trainer(n_samples: usize, trainer: Trainer) -> TrainConfig {
         let (nx, ny) = default_grid(n_samples);
         TrainConfig {
             nx,
             ny,
-            epochs: DEFAULT_EPOCHS,
-            trainer: Trainer::default(),
+            epochs: trainer.default_epochs(),
+            trainer,
+            cooling: trainer.default_cooling(),
             init: Init::Pca,
             seed: 0,
         }
@@ -488,6 +526,7 @@ mod tests {
             ny,
             epochs,
             trainer,
+            cooling: Cooling::Linear,
             init,
             seed: 7,
         }
@@ -508,8 +547,11 @@ mod tests {
         assert_eq!(default_grid(436), (30, 29));
         assert_eq!(default_grid(1500), (55, 55));
         let c = TrainConfig::for_samples(436);
-        assert_eq!((c.nx, c.ny, c.epochs, c.seed), (30, 29, 1000, 0));
+        assert_eq!((c.nx, c.ny, c.epochs, c.seed), (30, 29, BATCH_EPOCHS, 0));
         assert_eq!((c.trainer, c.init), (Trainer::Batch, Init::Pca));
+        assert_eq!(c.cooling, Cooling::Geometric);
+        let c = TrainConfig::for_trainer(436, Trainer::Online);
+        assert_eq!((c.epochs, c.cooling), (1000, Cooling::Linear));
     }
 
     #[test]
@@ -807,9 +849,8 @@ mod tests {
             (Trainer::Batch, Init::Pca),
         ] {
             let c = TrainConfig {
-                trainer,
                 init,
-                ..TrainConfig::for_samples(436)
+                ..TrainConfig::for_trainer(436, trainer)
             };
             let t = std::time::Instant::now();
             let m = train(xs, 48, &c, &mut no_progress()).unwrap();

@@ -8,7 +8,7 @@
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
-use super::{SomError, SplitMix64, TrainConfig, alpha, gaussian_table, sigma};
+use super::{SomError, SplitMix64, TrainConfig, alpha, gaussian_table};
 use crate::bmu::{Blocked, LANES};
 
 /// Blocks below which the map is trained by one thread: the barrier would cost more than
@@ -44,10 +44,13 @@ struct Epoch {
 impl Epoch {
     fn new(t: usize, cfg: &TrainConfig, cutoff: f32) -> Epoch {
         let a = alpha(t, cfg.epochs);
-        let g: Vec<f32> = gaussian_table(sigma(t, cfg.epochs, cfg.nx, cfg.ny), cfg.nx.max(cfg.ny))
-            .into_iter()
-            .map(|v| v as f32)
-            .collect();
+        let g: Vec<f32> = gaussian_table(
+            cfg.cooling.sigma(t, cfg.epochs, cfg.nx, cfg.ny),
+            cfg.nx.max(cfg.ny),
+        )
+        .into_iter()
+        .map(|v| v as f32)
+        .collect();
         // Rows farther than `reach` from the best node get factors below the cutoff.
         let reach = g.iter().rposition(|&v| a * v >= cutoff).unwrap_or(0);
         Epoch { a, g, reach }

@@ -37,7 +37,7 @@ const KEY_T_STEPS: [f32; 3] = [0.0, 1.0, 2.0];
 /// Detour weights tried.
 const DETOUR_WEIGHTS: [f32; 5] = [0.0, 0.5, 1.0, 2.0, 4.0];
 /// Clip keys and T steps tried.
-const CLIP_KEYS: [usize; 3] = [2, 3, 4];
+const CLIP_KEYS: [usize; 5] = [3, 4, 5, 6, 8];
 const CLIP_T_STEPS: [f32; 3] = [0.5, 1.0, 2.0];
 
 /// Options of the held-out mode.

@@ -128,7 +128,7 @@ fn sample_selection_equals_the_brute_force_scan() {
     let eps = samples::eps_for_target(pose::DIM, &input, 436);
     let fast = samples::select(pose::DIM, eps, &input);
     assert!(
-        fast.len().abs_diff(436) <= 4,
+        fast.len().abs_diff(436) <= (436.0 * samples::TOLERANCE) as usize,
         "{} samples at eps {eps}",
         fast.len()
     );

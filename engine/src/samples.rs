@@ -312,6 +312,11 @@ const POINTS_PER_PASS: usize = 4;
 /// Passes over every frame an archive larger than [`COARSE_FRAMES`] gets to refine ε.
 const FULL_PASSES: usize = 4;
 
+/// The share of the target by which [`eps_for_target_streamed`]'s count may miss it. It was
+/// 1 % until issue 14: 5 % saves one or two passes over an archive (0.3–0.5 s of the mixed
+/// 80 k archive's cold start) at no measured cost in held-out retrieval.
+pub const TOLERANCE: f64 = 0.05;
+
 /// Frames per sample of the first map's default target ([`default_target`]).
 pub const FRAMES_PER_SAMPLE: usize = 75;
 
@@ -333,16 +338,17 @@ pub fn eps_for_target(dim: usize, takes: &[(u32, &[f32])], target: usize) -> f32
 }
 
 /// Finds ε so that [`select`] over `takes` (`frames` frames in all) yields `target` samples
-/// within 1 %, or as close as the search gets.
+/// within [`TOLERANCE`] (5 %), or as close as the search gets.
 ///
 /// One pass takes every k-th frame (at most [`COARSE_FRAMES`]) and the largest norm; a
 /// search on that subsample alone evaluates [`POINTS_PER_PASS`] thresholds per pass (on
-/// every core) until a count is within 1 % of the target. For an archive that fits in the
+/// every core) until a count is within 5 % of the target. For an archive that fits in the
 /// subsample that is the answer. Otherwise thinning only removes frames, so that ε yields at
 /// least as many samples on every frame and is a lower bound: at most [`FULL_PASSES`]
 /// passes over every frame then bracket and narrow it the same way. (The plain bisection,
 /// 40 full scans, took 13.7 s on 1 M frames; a first map trains on about 1,500 samples, so
-/// a count within 1 % is as good as an exact one.)
+/// a count within 5 % is as good as an exact one: the target itself is one sample per
+/// [`FRAMES_PER_SAMPLE`] frames, and the grid's side moves by 2.5 %.)
 pub fn eps_for_target_streamed(
     dim: usize,
     frames: usize,
@@ -367,7 +373,7 @@ pub fn eps_for_target_streamed(
     });
     // No two vectors are farther apart than twice the largest norm.
     let top = 2.0 * max_norm2.sqrt() + 1e-6;
-    let tolerance = target / 100;
+    let tolerance = (target as f64 * TOLERANCE) as usize;
     let coarse: &[(u32, &[f32])] = &[(0, thinned.as_slice())];
     let (lo, _) = search(dim, coarse, target, (0.0, top), 40, tolerance);
     if k == 1 {
@@ -545,7 +551,7 @@ mod tests {
     }
 
     #[test]
-    fn the_thinned_search_of_a_large_archive_lands_within_a_percent() {
+    fn the_thinned_search_of_a_large_archive_lands_within_the_tolerance() {
         let dim = 6;
         let takes: Vec<Vec<f32>> = (0..30).map(|i| walk(100 + i, 5_000, dim)).collect();
         let refs: Vec<(u32, &[f32])> = takes
@@ -557,7 +563,8 @@ mod tests {
         for target in [300, 1500] {
             let eps = eps_for_target(dim, &refs, target);
             let n = select(dim, eps, &refs).len();
-            assert!(n.abs_diff(target) <= target / 100 + 2, "{target}: {n}");
+            let most = (target as f64 * TOLERANCE) as usize + 2;
+            assert!(n.abs_diff(target) <= most, "{target}: {n}");
         }
     }
 
@@ -568,6 +575,6 @@ mod tests {
         let takes = [(0, a.as_slice())];
         let eps = eps_for_target(dim, &takes, 100);
         let n = select(dim, eps, &takes).len();
-        assert!(n.abs_diff(100) <= 2, "{n}");
+        assert!(n.abs_diff(100) <= 5, "{n}");
     }
 }

@@ -4,7 +4,7 @@
 // Plain modern JS, no framework; everything comes from the daemon's /api (see http.rs).
 // The map opens on the overview level of the clusters (levels.js) and zooms into regions.
 
-import { levelsOf, levelName, regionView, inView, mainPostures } from '/levels.js';
+import { levelsOf, levelName, regionView, inView, inZoom, mainPostures } from '/levels.js';
 
 const RESULTS_PAGE = 20;
 const FILES_PAGE = 25;
@@ -188,6 +188,7 @@ async function loadMap() {
   state.levels = levelsOf(m);
   state.level = 0;
   state.view = { x0: 0, y0: 0, w: m.grid.nx, h: m.grid.ny };
+  state.zoom = null;
   state.generation = m.generation;
   state.keys = [];
   state.threshold = 0;
@@ -224,6 +225,7 @@ function layout() {
   Object.assign(el.dataset, {
     nx, ny, cell: state.cell, generation: m.generation, level: state.level,
     levels: state.levels.length, clusters: level.clusters, view: `${v.x0},${v.y0},${v.w},${v.h}`,
+    zoom: state.zoom ? `${state.zoom.level}:${state.zoom.label}` : '',
   });
   drawBase(w, h);
   placeIcons();
@@ -266,6 +268,8 @@ function renderLevels() {
 function zoomInto(label) {
   const level = state.levels[state.level];
   state.view = regionView(state.map, level, label);
+  // The region zoomed into stays outlined, the rest of the view dimmed.
+  state.zoom = { level: state.level, label };
   state.level = Math.min(state.levels.length - 1, state.level + 1);
   layout();
 }
@@ -273,6 +277,7 @@ function zoomInto(label) {
 function zoomOut() {
   const { nx, ny } = state.map.grid;
   state.view = { x0: 0, y0: 0, w: nx, h: ny };
+  state.zoom = null;
   state.level = Math.max(0, state.level - 1);
   layout();
 }
@@ -330,10 +335,40 @@ function drawBase(w, h) {
     }
   }
   ctx.stroke();
+  if (state.zoom) drawZoomed(ctx);
   ctx.setTransform(window.devicePixelRatio || 1, 0, 0, window.devicePixelRatio || 1, 0, 0);
   ctx.strokeStyle = '#2a2a2e';
   ctx.lineWidth = 1;
   ctx.strokeRect(0.5, 0.5, w - 1, h - 1);
+}
+
+/// The region zoomed into: the nodes outside it washed grey, its outline drawn thick in
+/// the accent colour, so it reads as the subject of the view.
+function drawZoomed(ctx) {
+  const { nx, ny } = state.map.grid;
+  const c = state.cell;
+  const inside = (x, y) => x >= 0 && y >= 0 && x < nx && y < ny
+    && inZoom(state.levels, state.zoom, y * nx + x);
+  ctx.fillStyle = 'rgba(235,235,238,0.72)';
+  for (let y = 0; y < ny; y++) {
+    for (let x = 0; x < nx; x++) {
+      if (!inside(x, y)) ctx.fillRect(x * c, y * c, c, c);
+    }
+  }
+  ctx.strokeStyle = '#d9480f';
+  ctx.lineWidth = Math.max(3, c / 8);
+  ctx.lineCap = 'round';
+  ctx.beginPath();
+  for (let y = 0; y < ny; y++) {
+    for (let x = 0; x < nx; x++) {
+      if (!inside(x, y)) continue;
+      if (!inside(x - 1, y)) { ctx.moveTo(x * c, y * c); ctx.lineTo(x * c, (y + 1) * c); }
+      if (!inside(x + 1, y)) { ctx.moveTo((x + 1) * c, y * c); ctx.lineTo((x + 1) * c, (y + 1) * c); }
+      if (!inside(x, y - 1)) { ctx.moveTo(x * c, y * c); ctx.lineTo((x + 1) * c, y * c); }
+      if (!inside(x, y + 1)) { ctx.moveTo(x * c, (y + 1) * c); ctx.lineTo((x + 1) * c, (y + 1) * c); }
+    }
+  }
+  ctx.stroke();
 }
 
 /// Shifts a canvas (already scaled for the device) so that grid-space drawing lands in view.
@@ -376,7 +411,9 @@ function placeIcons() {
   const v = state.view;
   const level = state.levels[state.level];
   const shown = [];
-  level.icons.forEach((node, label) => { if (inView(state.map, v, node)) shown.push(label); });
+  level.icons.forEach((node, label) => {
+    if (inView(state.map, v, node) && inZoom(state.levels, state.zoom, node)) shown.push(label);
+  });
   $('map').dataset.icons = shown.length > MAX_ICONS ? 0 : shown.length;
   $('map-note').textContent = shown.length > MAX_ICONS
     ? `${fmt(shown.length)} nodes in view: zoom into a region to see their postures` : '';
@@ -389,7 +426,12 @@ function placeIcons() {
   });
   const sizes = shown.map((l) => level.stats[l].nodes);
   // A region's icon may grow with the region (about half its side), from 14 px to 96 px.
-  const maxHalf = sizes.map((n) => Math.min(96, Math.max(14, Math.round(c * Math.max(0.7, 0.5 * Math.sqrt(n))))));
+  // and stays inside its region where the region has room for it (levels.js roomOf).
+  const maxHalf = shown.map((l, i) => {
+    const grow = Math.round(c * Math.max(0.7, 0.5 * Math.sqrt(sizes[i])));
+    const fits = level.room ? Math.floor(c * (level.room[level.icons[l]] + 0.5)) : grow;
+    return Math.min(96, Math.max(14, Math.min(grow, fits)));
+  });
   const half = iconHalfSizes(centres, sizes, v.w * c, v.h * c, maxHalf, 2);
   shown.forEach((label, i) => {
     const node = level.icons[label];
@@ -1338,9 +1380,10 @@ function wire() {
     const node = nodeAt(e);
     if (node >= 0) addKey(node);
   });
-  // The wheel zooms: into the region under the pointer, or back out to the whole map.
+  // Ctrl (or ⌘) + wheel, and a touchpad pinch, zoom: into the region under the pointer,
+  // or back out to the whole map. A plain wheel scrolls the page.
   map.addEventListener('wheel', (e) => {
-    if (!state.map) return;
+    if (!state.map || !(e.ctrlKey || e.metaKey)) return;
     e.preventDefault();
     const node = nodeAt(e);
     if (e.deltaY < 0 && node >= 0 && !state.levels[state.level].nodes) {

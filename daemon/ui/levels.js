@@ -11,8 +11,55 @@ export function levelsOf(m) {
     : [{ clusters: m.clusters.length, labels: m.labels, icons: m.clusters.map((c) => c.icon_node), nodes: false }];
   const identity = Array.from({ length: n }, (_, i) => i);
   levels.push({ clusters: n, labels: identity, icons: identity, nodes: true });
-  for (const l of levels) l.stats = regionStats(m, l);
+  for (const l of levels) {
+    l.stats = regionStats(m, l);
+    l.room = l.nodes ? null : roomOf(m, l.labels);
+  }
   return levels;
+}
+
+/// Room of every node (as engine::levels::room): the largest r such that the
+/// (2r + 1)-node square centred on the node lies on the map and in the node's region; an
+/// icon of half-size (r + 0.5) cells centred there stays inside its region.
+export function roomOf(m, labels) {
+  const { nx, ny } = m.grid;
+  const n = nx * ny;
+  const room = new Array(n).fill(-1);
+  const same = (id, dx, dy) => {
+    const x = (id % nx) + dx;
+    const y = Math.floor(id / nx) + dy;
+    if (x < 0 || y < 0 || x >= nx || y >= ny) return -1;
+    const k = y * nx + x;
+    return labels[k] === labels[id] ? k : -1;
+  };
+  const around = [[-1, -1], [0, -1], [1, -1], [-1, 0], [1, 0], [-1, 1], [0, 1], [1, 1]];
+  let frontier = [];
+  for (let id = 0; id < n; id++) {
+    if (around.some(([dx, dy]) => same(id, dx, dy) < 0)) {
+      room[id] = 0;
+      frontier.push(id);
+    }
+  }
+  for (let r = 1; frontier.length; r++) {
+    const next = [];
+    for (const id of frontier) {
+      for (const [dx, dy] of around) {
+        const k = same(id, dx, dy);
+        if (k >= 0 && room[k] < 0) {
+          room[k] = r;
+          next.push(k);
+        }
+      }
+    }
+    frontier = next;
+  }
+  return room;
+}
+
+/// Whether node `node` lies in the zoomed region `zoom` ({level, label} of `levels`, or
+/// null when not zoomed: every node does).
+export function inZoom(levels, zoom, node) {
+  return !zoom || levels[zoom.level].labels[node] === zoom.label;
 }
 
 /// Per region: node count, frames, grid bounding box.

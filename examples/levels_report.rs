@@ -73,7 +73,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!("overview regions (nodes, frames, icon node, icon room), most frames first:");
     for &c in &order {
         let r = regions[c];
-        println!("  {c:>2}: {:>5} nodes {:>8} frames  icon {:>5} room {}", r.0, r.1, r.2, r.3);
+        println!(
+            "  {c:>2}: {:>5} nodes {:>8} frames  icon {:>5} room {}",
+            r.0, r.1, r.2, r.3
+        );
     }
     let mut close = Vec::new();
     for a in 0..k {
@@ -130,14 +133,23 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         // Most frames among the roomy nodes.
         let mut nodes = Vec::with_capacity(k * map.dim);
         for &c in &order {
-            let best_room = (0..map.len()).filter(|&n| o.labels[n] as usize == c).map(|n| room[n]).max().unwrap();
+            let best_room = (0..map.len())
+                .filter(|&n| o.labels[n] as usize == c)
+                .map(|n| room[n])
+                .max()
+                .unwrap();
             let n = (0..map.len())
                 .filter(|&n| o.labels[n] as usize == c && room[n] * 2 >= best_room)
                 .max_by_key(|&n| counts[n])
                 .unwrap();
             nodes.extend_from_slice(map.node(n));
         }
-        let row = Map { nx: k, ny: 1, dim: map.dim, nodes };
+        let row = Map {
+            nx: k,
+            ny: 1,
+            dim: map.dim,
+            nodes,
+        };
         std::fs::write(
             format!("{out}/icons-frames.png"),
             render::map_png(&row, &strip, 96, None)?,

@@ -301,7 +301,7 @@ async fn the_shared_takes_map_opens_on_an_overview() {
             .collect::<Vec<_>>()
             .join(" → ")
     );
-    assert!(map.levels[0].clusters < map.clusters.len() as u32 || map.clusters.len() <= 12);
+    assert!(map.levels[0].clusters < map.clusters.len() as u32 || map.clusters.len() <= 24);
     assert!(daemon.terminate().success());
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -426,10 +426,11 @@ function placeIcons() {
   });
   const sizes = shown.map((l) => level.stats[l].nodes);
   // A region's icon may grow with the region (about half its side), from 14 px to 96 px.
-  // and stays inside its region where the region has room for it (levels.js roomOf).
+  // and stays inside its region where the region has room for it (levels.js roomOf); in
+  // a narrow region it still gets 44 px, readable, if no other icon is in the way.
   const maxHalf = shown.map((l, i) => {
     const grow = Math.round(c * Math.max(0.7, 0.5 * Math.sqrt(sizes[i])));
-    const fits = level.room ? Math.floor(c * (level.room[level.icons[l]] + 0.5)) : grow;
+    const fits = level.room ? Math.max(22, Math.floor(c * (level.room[level.icons[l]] + 0.5))) : grow;
     return Math.min(96, Math.max(14, Math.min(grow, fits)));
   });
   const half = iconHalfSizes(centres, sizes, v.w * c, v.h * c, maxHalf, 2);

@@ -8,7 +8,7 @@
 //!    4-neighbour of a node of the other. Two 4-connected regions that touch make a
 //!    4-connected region, so every cluster of every level is 4-connected.
 //! 2. Repeatedly merge the pair of neighbouring clusters with the smallest cost
-//!    `‖μ_a − μ_b‖² · min(1, min(n_a, n_b) / n_small)` (μ the mean of the posture part,
+//!    `‖μ_a − μ_b‖² · min(1, min(n_a, n_b) / n_small)²` (μ the mean of the posture part,
 //!    the first [`POSTURE_DIM`] floats, of a cluster's model vectors: the travel velocity is
 //!    left out because an icon cannot show it, and regions told apart only by it look the
 //!    same; n its node count, `n_small` = nodes / ([`SMALL`] · clusters left);
@@ -16,15 +16,18 @@
 //!    size this is the distance of their mean postures, so regions of near-identical
 //!    postures merge first however large they are (Ward's cost, weighted by size, kept
 //!    splitting a dominant standing posture into several look-alike regions). A cluster
-//!    smaller than `n_small` costs less in proportion to its size, as in Ward's method: a
-//!    sliver or a corner of a few nodes joins its nearest neighbour before distinct regions
-//!    merge, so the overview has few slivers whose icons would be tiny.
+//!    smaller than `n_small` costs less with the square of its shortfall: a sliver or a
+//!    corner of a few nodes joins its nearest neighbour before distinct regions merge, even
+//!    when its posture is far off (it shows again one level finer), so the overview has few
+//!    slivers whose icons would be tiny.
 //! 3. The overview's count comes from the data ([`overview_count`]): the largest jump in
 //!    the cost of merging fair-sized clusters (kept monotone by a running maximum; a
 //!    small cluster's merge, however far, is no sign of structure) among the counts
 //!    [`MIN_OVERVIEW`]..=[`MAX_OVERVIEW`], where merging on would join regions clearly
-//!    more different than every merge before. A finest level of at most [`MAX_OVERVIEW`]
-//!    clusters is its own overview.
+//!    more different than every merge before, discounted by the square root of how far the
+//!    count is from [`PREFERRED`] (a count twice or half a dozen needs a 1.41× larger jump:
+//!    maps without one clear jump open on about a dozen regions, not on 24 small ones).
+//!    A finest level of at most [`MAX_OVERVIEW`] clusters is its own overview.
 //! 4. Levels are kept at the counts [`level_counts`] gives: the overview, then about 2.5×
 //!    more at each step, and the finest level last.
 //! 5. Labels of a level are renumbered 0..k in raster order of their first node; a
@@ -45,6 +48,9 @@ pub const MIN_OVERVIEW: usize = 8;
 
 /// Most clusters of an overview; a finest level of at most this many is its own overview.
 pub const MAX_OVERVIEW: usize = 24;
+
+/// The overview count a jump in merge cost is measured against (module doc, step 3).
+pub const PREFERRED: usize = 12;
 
 /// Growth of the cluster count from one level to the next finer one.
 const STEP: f64 = 2.5;
@@ -101,8 +107,9 @@ pub fn level_counts(overview: usize, finest: usize) -> Vec<usize> {
 /// The overview's cluster count from the merge costs (module doc, step 3). `costs[i]` is the
 /// cost of the merge that takes `finest - i` clusters to `finest - i - 1`. With `H(K)` the
 /// largest cost of the merges down to `K - 1` clusters, the overview is the `K` in
-/// `MIN_OVERVIEW..=MAX_OVERVIEW` with the largest jump `H(K) / H(K + 1)` (ties: the smaller
-/// `K`, fewer and larger regions); `finest` itself when it is at most [`MAX_OVERVIEW`].
+/// `MIN_OVERVIEW..=MAX_OVERVIEW` with the largest jump `H(K) / H(K + 1)`, divided by
+/// `sqrt(max(K, 12) / min(K, 12))` ([`PREFERRED`]; ties: the smaller `K`, fewer and larger
+/// regions); `finest` itself when it is at most [`MAX_OVERVIEW`].
 pub fn overview_count(costs: &[f64], finest: usize) -> usize {
     if finest <= MAX_OVERVIEW {
         return finest;
@@ -117,7 +124,8 @@ pub fn overview_count(costs: &[f64], finest: usize) -> usize {
     let eps = 1e-12 * h.max(f64::MIN_POSITIVE);
     let mut best = (MIN_OVERVIEW, f64::NEG_INFINITY);
     for k in MIN_OVERVIEW..=MAX_OVERVIEW {
-        let jump = (heights[k] + eps) / (heights[k + 1] + eps);
+        let off = k.max(PREFERRED) as f64 / k.min(PREFERRED) as f64;
+        let jump = (heights[k] + eps) / (heights[k + 1] + eps) / off.sqrt();
         if jump > best.1 {
             best = (k, jump);
         }
@@ -167,7 +175,7 @@ fn merges(map: &Map, finest: &Clustering) -> Vec<((usize, usize), f64)> {
     while alive > 1 {
         let n_small = n_nodes / (SMALL * alive as f64);
         let cost = |&(a, b): &(usize, usize), d: f64| -> f64 {
-            d * (size[a].min(size[b]) as f64 / n_small).min(1.0)
+            d * (size[a].min(size[b]) as f64 / n_small).min(1.0).powi(2)
         };
         let Some((a, b, c)) = edges
             .iter()
@@ -477,6 +485,18 @@ mod tests {
         costs[k0 - 12] = 0.5; // 12 → 11
         costs[k0 - 11] = 60.0; // 11 → 10
         assert_eq!(overview_count(&costs, k0), 11);
+        // Evenly growing costs (the same jump everywhere): about a dozen.
+        let costs: Vec<f64> = (0..k0 - 1).map(|i| 1.05f64.powi(i as i32)).collect();
+        assert_eq!(overview_count(&costs, k0), PREFERRED);
+        // A jump far from a dozen must be larger to win: 1.3× at 24 loses to 1.2× at 12.
+        let costs: Vec<f64> = (0..k0 - 1)
+            .map(|i| match k0 - i {
+                from if from > 24 => 1.0,
+                from if from > 12 => 1.3,
+                _ => 1.56,
+            })
+            .collect();
+        assert_eq!(overview_count(&costs, k0), 12);
         // Flat or zero costs still give a count in range; small finest levels are their own.
         assert!((MIN_OVERVIEW..=MAX_OVERVIEW).contains(&overview_count(&vec![0.0; 99], 100)));
         assert!(

@@ -154,6 +154,7 @@ try {
   }
   const zcell = Number(await page.getAttribute('#map', 'data-cell'));
   assert.ok(zcell > cell, `zoomed cells are larger (${zcell} px > ${cell} px)`);
+  assert.equal(await page.getAttribute('#map', 'data-zoom'), `0:${big}`, 'the zoomed region is outlined');
   await shot('02c-zoomed.png');
   // A key at any node of the zoomed view: the one at the view's top-left corner.
   const zbox = await page.locator('#map').boundingBox();
@@ -163,6 +164,27 @@ try {
   await page.click('#zoom-out');
   await page.waitForSelector(`#map[data-level="0"][data-view="0,0,${expected.grid.nx},${expected.grid.ny}"]`);
   ok(`zoomed into overview region ${big} (view ${vx},${vy} ${vw}×${vh}, ${zoomedIcons.length} icons of level 1), keyed a node there, zoomed out`);
+
+  // --- The wheel (issue 17): a plain wheel over the map scrolls the page, Ctrl + wheel zooms
+  {
+    const box = await page.locator('#map').boundingBox();
+    const bigNode = levels[0].icons[big];
+    const at = { x: box.x + (gx(bigNode) + 0.5) * cell, y: box.y + (gy(bigNode) + 0.5) * cell };
+    await page.mouse.move(at.x, at.y);
+    await page.mouse.wheel(0, -120);
+    await page.waitForTimeout(200);
+    assert.equal(await page.getAttribute('#map', 'data-level'), '0', 'a plain wheel does not zoom');
+    await page.evaluate(() => window.scrollTo(0, 0));
+    const box2 = await page.locator('#map').boundingBox();
+    await page.mouse.move(box2.x + (gx(bigNode) + 0.5) * cell, box2.y + (gy(bigNode) + 0.5) * cell);
+    await page.keyboard.down('Control');
+    await page.mouse.wheel(0, -120);
+    await page.keyboard.up('Control');
+    await page.waitForSelector(`#map[data-level="1"][data-zoom="0:${big}"]`);
+    await page.click('#zoom-out');
+    await page.waitForSelector(`#map[data-level="0"][data-zoom=""]`);
+    ok('a plain wheel leaves the map alone, Ctrl + wheel zooms into the region under the pointer');
+  }
 
   // --- Two keys: the results match the gRPC search ------------------------------------
   const [k1, k2] = expected.keys;

@@ -2,9 +2,11 @@
 //! `cargo run --release --example levels_report -- DB [OUT_DIR]` on a copy of a daemon's
 //! index database (or one no daemon holds). Prints the map size, the cluster count of every
 //! level, the overview's regions (nodes, frames, room of the icon) and how alike the
-//! overview's icons are (pairs closer than 2 d̃, d̃ the median neighbour distance); with
-//! OUT_DIR, writes `overview.png` (the overview level drawn as `motionmap map --level 0`
-//! draws it) and `icons.png` (the overview's icons in a row, most frames first).
+//! overview's icons are (pairs closer than 2 d̃, d̃ the median neighbour distance), and the
+//! merge heights the overview's count is chosen from; with OUT_DIR, writes `overview.png`
+//! (the overview level drawn as `motionmap map --level 0` draws it), `icons.png` (the
+//! overview's icons in a row, most frames first) and `icons-frames.png` (each region's most
+//! visited roomy node instead, to compare the two ways of choosing an icon).
 
 use motionmap_daemon::store::Store;
 use motionmap_engine::cluster::Clustering;
@@ -58,7 +60,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let o = &lv[0];
     let room = levels::room(map, &o.labels);
     let k = o.n_clusters();
-    let mut regions: Vec<(usize, u64, u32, u32)> = (0..k)
+    let regions: Vec<(usize, u64, u32, u32)> = (0..k)
         .map(|c| {
             let nodes = o.labels.iter().filter(|&&l| l as usize == c).count();
             let frames = (0..map.len())
@@ -154,7 +156,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             format!("{out}/icons-frames.png"),
             render::map_png(&row, &strip, 96, None)?,
         )?;
-        regions.clear();
         println!("wrote {out}/overview.png and {out}/icons.png");
     }
     Ok(())

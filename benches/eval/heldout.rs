@@ -15,7 +15,8 @@
 //! 30–70 % span), over the answer's distinct files in rank order (a file at its best segment):
 //! set precision (share of the files with the query's label, own take included, as issue 7's
 //! figure), precision@5 and @10 (share among the first 5 / 10 files, over as many as there are;
-//! the own take included), "others@5" (the same without the own take), average precision over
+//! the own take included), "ideal P@5" (the best P@5 any order of the same answer could give:
+//! what ranking alone can reach), "others@5" (the same without the own take), average precision over
 //! all takes of the label in the fold (MAP is its mean), own take in the top 5, and Choice
 //! (distinct files). Queries with an empty answer count as 0 for P@k and AP, and are left out of
 //! set precision.
@@ -168,6 +169,8 @@ fn walk(dir: &Path) -> Vec<PathBuf> {
 struct Q {
     set_prec: Option<f64>,
     p5: f64,
+    /// The best P@5 any order of the same answer could give (the answer's ceiling).
+    ideal5: f64,
     p10: f64,
     others5: Option<f64>,
     ap: f64,
@@ -202,9 +205,11 @@ fn figures(files: &[usize], own: usize, takes: &[&Take], total_files: usize) -> 
         }
     }
     let _ = total_files;
+    let found = files.iter().filter(|&&f| rel(f)).count();
     Q {
-        set_prec: Some(files.iter().filter(|&&f| rel(f)).count() as f64 / files.len() as f64),
+        set_prec: Some(found as f64 / files.len() as f64),
         p5: at(5),
+        ideal5: found.min(5) as f64 / files.len().min(5) as f64,
         p10: at(10),
         others5: (!others.is_empty())
             .then(|| others.iter().filter(|&&f| rel(f)).count() as f64 / others.len() as f64),
@@ -229,6 +234,7 @@ fn distinct(segments: impl IntoIterator<Item = u32>) -> Vec<usize> {
 struct M {
     set_prec: f64,
     p5: f64,
+    ideal5: f64,
     p10: f64,
     others5: f64,
     map: f64,
@@ -245,6 +251,7 @@ fn mean(qs: &[Q]) -> M {
     M {
         set_prec: opt(&|q| q.set_prec),
         p5: qs.iter().map(|q| q.p5).sum::<f64>() / n,
+        ideal5: qs.iter().map(|q| q.ideal5).sum::<f64>() / n,
         p10: qs.iter().map(|q| q.p10).sum::<f64>() / n,
         others5: opt(&|q| q.others5),
         map: qs.iter().map(|q| q.ap).sum::<f64>() / n,
@@ -295,11 +302,13 @@ fn clip_queries(takes: &[&Take], b: &Built, params: &LikeParams) -> Vec<Q> {
             let bmus = &b.bmus[q];
             let n = bmus.len();
             let (start, end) = ((n * 3 / 10) as u32, (n * 7 / 10) as u32);
+            let plan = similar::plan(&b.map, &bmus[start as usize..=end as usize], params)
+                .expect("clip plan");
             let found = similar::candidates(
                 &b.index,
                 &b.map,
-                &bmus[start as usize..=end as usize],
-                params,
+                &plan,
+                params.candidates,
                 |_| true,
                 |f| b.bmus.get(f as usize).map(|v| &v[..]),
             )
@@ -377,24 +386,31 @@ fn like(keys: usize, t_steps: f32) -> LikeParams {
     }
 }
 
+fn label_count(takes: &[Take]) -> usize {
+    let mut labels: BTreeMap<&str, usize> = BTreeMap::new();
+    for t in takes {
+        *labels.entry(&t.label).or_default() += 1;
+    }
+    labels.len()
+}
+
+/// The distinct groups of `takes`, sorted (fold f holds the groups at positions ≡ f mod k).
+fn groups_of(takes: &[Take]) -> Vec<String> {
+    let mut g: Vec<String> = takes.iter().map(|t| t.group.clone()).collect();
+    g.sort();
+    g.dedup();
+    g
+}
+
 /// Runs the held-out evaluation and prints its report.
 pub fn run(o: &HeldOut, base: &Setting) {
     let takes = load(o);
-    let groups: Vec<String> = {
-        let mut g: Vec<String> = takes.iter().map(|t| t.group.clone()).collect();
-        g.sort();
-        g.dedup();
-        g
-    };
+    let groups = groups_of(&takes);
     let k = o.folds.clamp(2, groups.len().max(2));
-    let mut labels: BTreeMap<&str, usize> = BTreeMap::new();
-    for t in &takes {
-        *labels.entry(&t.label).or_default() += 1;
-    }
     println!(
         "## Held-out figures ({} takes, {} labels, {} groups in {k} folds)\n",
         takes.len(),
-        labels.len(),
+        label_count(&takes),
         groups.len()
     );
     let fold_of = |g: &str| groups.iter().position(|x| x == g).unwrap() % k;
@@ -402,6 +418,8 @@ pub fn run(o: &HeldOut, base: &Setting) {
     let mut chosen_rows: Vec<Vec<M>> = vec![Vec::new(); 4];
     let mut default_rows: Vec<Vec<M>> = vec![Vec::new(); 4];
     let mut choices: Vec<Chosen> = Vec::new();
+    // 2 keys at fixed wider T (not chosen): does ranking a larger answer beat T = 0?
+    let mut wider_rows: Vec<Vec<M>> = vec![Vec::new(); KEY_T_STEPS.len()];
     for fold in 0..k {
         let tune: Vec<&Take> = takes.iter().filter(|t| fold_of(&t.group) != fold).collect();
         let test: Vec<&Take> = takes.iter().filter(|t| fold_of(&t.group) == fold).collect();
@@ -442,6 +460,11 @@ pub fn run(o: &HeldOut, base: &Setting) {
                 .position(|&x| x == rank::DETOUR_WEIGHT)
                 .unwrap_or(0);
             default_rows[keys].push(mean(&per_w[w]));
+            if keys == 1 {
+                for (i, &t) in KEY_T_STEPS.iter().enumerate() {
+                    wider_rows[i].push(mean(&key_queries(&test, &bh, keys, t)[w]));
+                }
+            }
         }
         chosen_rows[3].push(mean(&clip_queries(&test, &bh, &like(c.clip.0, c.clip.1))));
         default_rows[3].push(mean(&clip_queries(&test, &bh, &LikeParams::default())));
@@ -454,9 +477,9 @@ pub fn run(o: &HeldOut, base: &Setting) {
         "clip (30–70 %)",
     ];
     println!(
-        "| query | parameters | set precision | P@5 | P@10 | others@5 | MAP | own in top 5 | Choice |"
+        "| query | parameters | set precision | P@5 | ideal P@5 | P@10 | others@5 | MAP | own in top 5 | Choice |"
     );
-    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     let cell = |ms: &[M], f: &dyn Fn(&M) -> f64| {
         let v: Vec<f64> = ms.iter().map(f).collect();
         let mean = v.iter().sum::<f64>() / v.len() as f64;
@@ -493,9 +516,10 @@ pub fn run(o: &HeldOut, base: &Setting) {
                 format!("chosen: {}", v.join("; "))
             };
             println!(
-                "| {name} | {params} | {} | {} | {} | {} | {} | {} | {} |",
+                "| {name} | {params} | {} | {} | {} | {} | {} | {} | {} | {} |",
                 cell(ms, &|m| m.set_prec),
                 cell(ms, &|m| m.p5),
+                cell(ms, &|m| m.ideal5),
                 cell(ms, &|m| m.p10),
                 cell(ms, &|m| m.others5),
                 cell(ms, &|m| m.map),
@@ -503,6 +527,24 @@ pub fn run(o: &HeldOut, base: &Setting) {
                 cell(ms, &|m| m.choice),
             );
         }
+    }
+    println!(
+        "\n2 keys at fixed T (default detour weight {}), held out:\n",
+        rank::DETOUR_WEIGHT
+    );
+    println!("| T (steps) | set precision | P@5 | ideal P@5 | P@10 | MAP | Choice |");
+    println!("| --- | --- | --- | --- | --- | --- | --- |");
+    for (i, t) in KEY_T_STEPS.iter().enumerate() {
+        let ms = &wider_rows[i];
+        println!(
+            "| {t} | {} | {} | {} | {} | {} | {} |",
+            cell(ms, &|m| m.set_prec),
+            cell(ms, &|m| m.p5),
+            cell(ms, &|m| m.ideal5),
+            cell(ms, &|m| m.p10),
+            cell(ms, &|m| m.map),
+            cell(ms, &|m| m.choice),
+        );
     }
     println!(
         "\nFigures: mean over the {k} folds' held-out takes (range of the fold means). \
@@ -514,5 +556,165 @@ pub fn run(o: &HeldOut, base: &Setting) {
             .collect::<Vec<_>>()
             .join(", ")
             + ", …"
+    );
+}
+
+/// One training setting's held-out figures with the daemon's default query parameters.
+struct SweepRow {
+    label: String,
+    /// Per fold map (partitions × folds): 1, 2, 3 keys, clip.
+    maps: Vec<[M; 4]>,
+    /// Training seconds of the fold maps, summed.
+    train_secs: f64,
+    qe: f64,
+    te: f64,
+}
+
+/// `groups` in the order of partition `p`: the sorted order for 0 (the folds of [`run`]), a
+/// seeded shuffle otherwise.
+fn partition(groups: &[String], p: usize) -> Vec<String> {
+    let mut g = groups.to_vec();
+    let mut state = p as u64;
+    for i in (1..g.len()).rev() {
+        if p == 0 {
+            break;
+        }
+        state = state
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        g.swap(i, (state >> 33) as usize % (i + 1));
+    }
+    g
+}
+
+/// Mean and standard error of `v`.
+fn mean_se(v: &[f64]) -> (f64, f64) {
+    let n = v.len() as f64;
+    let m = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+    (m, (var / n).sqrt())
+}
+
+/// Training settings compared held out (`--heldout --epochs LIST`): for every setting and fold
+/// a map is trained on the fold's own takes and queried with the daemon's default parameters
+/// (T = 0 and the default detour weight for keys, the default clip parameters), so each row
+/// is what the daemon would serve after that training. No parameter is chosen, so there is
+/// nothing to tune on the other folds. `partitions` > 1 repeats the folds over other seeded
+/// splits of the groups: more maps, a smaller standard error. Each row also gives its paired
+/// difference to the `baseline` row (same fold maps' takes), mean ± standard error.
+pub fn sweep(o: &HeldOut, settings: &[Setting], baseline: usize, partitions: usize) {
+    let takes = load(o);
+    let groups = groups_of(&takes);
+    let k = o.folds.clamp(2, groups.len().max(2));
+    let frames: usize = takes.iter().map(|t| t.vectors.len() / pose::DIM).sum();
+    println!(
+        "## Held-out training sweep ({} takes, {frames} frames, {} labels, {} groups in {k} \
+         folds, {partitions} partition(s))\n",
+        takes.len(),
+        label_count(&takes),
+        groups.len()
+    );
+    let detour = DETOUR_WEIGHTS
+        .iter()
+        .position(|&x| x == rank::DETOUR_WEIGHT)
+        .unwrap_or(0);
+    let mut tests: Vec<Vec<&Take>> = Vec::new();
+    for p in 0..partitions.max(1) {
+        let order = partition(&groups, p);
+        let fold_of = |g: &str| order.iter().position(|x| x == g).unwrap() % k;
+        for fold in 0..k {
+            tests.push(takes.iter().filter(|t| fold_of(&t.group) == fold).collect());
+        }
+    }
+    let mut rows = Vec::new();
+    let mut grids = Vec::new();
+    for s in settings {
+        let mut row = SweepRow {
+            label: s.label.clone(),
+            maps: Vec::new(),
+            train_secs: 0.0,
+            qe: 0.0,
+            te: 0.0,
+        };
+        for test in &tests {
+            let b = build_on(test, s);
+            row.train_secs += b.train_secs;
+            row.qe += b.qe as f64 / tests.len() as f64;
+            row.te += b.te as f64 / tests.len() as f64;
+            if rows.is_empty() {
+                grids.push((b.samples, b.map.nx, b.map.ny));
+            }
+            let mut ms = [M::default(); 4];
+            for (keys, m) in ms.iter_mut().take(3).enumerate() {
+                *m = mean(&key_queries(test, &b, keys, 0.0)[detour]);
+            }
+            ms[3] = mean(&clip_queries(test, &b, &LikeParams::default()));
+            row.maps.push(ms);
+        }
+        eprintln!("{}: {:.2} s training", row.label, row.train_secs);
+        rows.push(row);
+    }
+    let (lo, hi) = (
+        grids.iter().map(|g| g.0).min().unwrap_or(0),
+        grids.iter().map(|g| g.0).max().unwrap_or(0),
+    );
+    let big = grids
+        .iter()
+        .max_by_key(|g| g.0)
+        .copied()
+        .unwrap_or_default();
+    println!(
+        "{} fold maps per row, {lo}–{hi} samples (largest grid {} × {}). Baseline for Δ: `{}`.\n",
+        grids.len(),
+        big.1,
+        big.2,
+        rows[baseline].label
+    );
+    println!(
+        "| training | train s | QE | TE | 1-key set prec | 2-key set prec | Δ 2-key set prec | 2-key P@5 | Δ 2-key P@5 | 2-key MAP | 3-key set prec | clip set prec | clip P@5 | Δ clip P@5 | 2-key worst fold |"
+    );
+    println!(
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+    );
+    let col = |r: &SweepRow, q: usize, f: &dyn Fn(&M) -> f64| -> Vec<f64> {
+        r.maps.iter().map(|ms| f(&ms[q])).collect()
+    };
+    let delta = |r: &SweepRow, q: usize, f: &dyn Fn(&M) -> f64| {
+        let d: Vec<f64> = col(r, q, f)
+            .iter()
+            .zip(col(&rows[baseline], q, f))
+            .map(|(a, b)| a - b)
+            .collect();
+        let (m, se) = mean_se(&d);
+        format!("{m:+.3} ± {se:.3}")
+    };
+    for r in &rows {
+        let avg = |q: usize, f: &dyn Fn(&M) -> f64| mean_se(&col(r, q, f)).0;
+        let worst = col(r, 1, &|m| m.set_prec)
+            .into_iter()
+            .fold(f64::INFINITY, f64::min);
+        println!(
+            "| {} | {:.3} | {:.4} | {:.3} | {:.3} | {:.3} | {} | {:.3} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {worst:.3} |",
+            r.label,
+            r.train_secs,
+            r.qe,
+            r.te,
+            avg(0, &|m| m.set_prec),
+            avg(1, &|m| m.set_prec),
+            delta(r, 1, &|m| m.set_prec),
+            avg(1, &|m| m.p5),
+            delta(r, 1, &|m| m.p5),
+            avg(1, &|m| m.map),
+            avg(2, &|m| m.set_prec),
+            avg(3, &|m| m.set_prec),
+            avg(3, &|m| m.p5),
+            delta(r, 3, &|m| m.p5),
+        );
+    }
+    println!(
+        "\nFigures: mean over the fold maps (each trained on its fold's own takes, queried with \
+         the default parameters); Δ: paired difference to the baseline row over the same fold \
+         maps, mean ± standard error; train s: all fold maps' training, summed; QE/TE: mean of \
+         the fold maps' on their samples."
     );
 }

@@ -115,8 +115,8 @@ export function inView(m, view, node) {
   return x >= view.x0 && y >= view.y0 && x < view.x0 + view.w && y < view.y0 + view.h;
 }
 
-/// Up to `k` main postures of region `label` of level `li`: the icons of the paper's
-/// clusters inside it, the most frames first; for a region of one paper cluster (or the
+/// Up to `k` main postures of region `label` of level `li`: its own icon, then the icons
+/// of the paper's clusters inside it, the most frames first; for a region of one paper cluster (or the
 /// paper's level itself), its most visited nodes at least a few cells apart.
 export function mainPostures(m, levels, li, label, k = 8) {
   const level = levels[li];
@@ -126,10 +126,13 @@ export function mainPostures(m, levels, li, label, k = 8) {
   level.labels.forEach((l, node) => { if (l === label) members.push(node); });
   const children = [...new Set(members.map((n) => paper.labels[n]))];
   if (children.length >= 2) {
-    return children
+    // The region's own icon (the one on the map) first, then its paper clusters' icons.
+    const own = level.icons[label];
+    const icons = children
       .sort((a, b) => paper.stats[b].frames - paper.stats[a].frames || a - b)
-      .slice(0, k)
-      .map((c) => paper.icons[c]);
+      .map((c) => paper.icons[c])
+      .filter((n) => n !== own);
+    return [own, ...icons].slice(0, k);
   }
   const { nx } = m.grid;
   const gap = Math.max(2, Math.round(Math.sqrt(members.length) / 3));

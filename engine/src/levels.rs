@@ -23,11 +23,12 @@
 //! 3. The overview's count comes from the data ([`overview_count`]): the largest jump in
 //!    the cost of merging fair-sized clusters (kept monotone by a running maximum; a
 //!    small cluster's merge, however far, is no sign of structure) among the counts
-//!    [`MIN_OVERVIEW`]..=[`MAX_OVERVIEW`], where merging on would join regions clearly
+//!    [`MIN_OVERVIEW`]..=[`most_overview`] (24, or fewer on a small map: at least
+//!    [`NODES_PER_REGION`] nodes per region on average), where merging on would join regions clearly
 //!    more different than every merge before, discounted by the square root of how far the
 //!    count is from [`PREFERRED`] (a count twice or half a dozen needs a 1.41× larger jump:
 //!    maps without one clear jump open on about a dozen regions, not on 24 small ones).
-//!    A finest level of at most [`MAX_OVERVIEW`] clusters is its own overview.
+//!    A finest level of at most that many clusters is its own overview.
 //! 4. Levels are kept at the counts [`level_counts`] gives: the overview, then about 2.5×
 //!    more at each step, and the finest level last.
 //! 5. Labels of a level are renumbered 0..k in raster order of their first node; a
@@ -48,6 +49,17 @@ pub const MIN_OVERVIEW: usize = 8;
 
 /// Most clusters of an overview; a finest level of at most this many is its own overview.
 pub const MAX_OVERVIEW: usize = 24;
+
+/// An overview keeps at least this many nodes per region on average (so at most
+/// `nodes / 30` regions, within 8..=24): a small map's regions stay large enough for
+/// large icons.
+pub const NODES_PER_REGION: usize = 30;
+
+/// The most regions an overview of a map of `nodes` nodes may have: `nodes /`
+/// [`NODES_PER_REGION`], within [`MIN_OVERVIEW`]..=[`MAX_OVERVIEW`].
+pub fn most_overview(nodes: usize) -> usize {
+    (nodes / NODES_PER_REGION).clamp(MIN_OVERVIEW, MAX_OVERVIEW)
+}
 
 /// The overview count a jump in merge cost is measured against (module doc, step 3).
 pub const PREFERRED: usize = 12;
@@ -107,11 +119,13 @@ pub fn level_counts(overview: usize, finest: usize) -> Vec<usize> {
 /// The overview's cluster count from the merge costs (module doc, step 3). `costs[i]` is the
 /// cost of the merge that takes `finest - i` clusters to `finest - i - 1`. With `H(K)` the
 /// largest cost of the merges down to `K - 1` clusters, the overview is the `K` in
-/// `MIN_OVERVIEW..=MAX_OVERVIEW` with the largest jump `H(K) / H(K + 1)`, divided by
+/// `MIN_OVERVIEW..=most` with the largest jump `H(K) / H(K + 1)`, divided by
 /// `sqrt(max(K, 12) / min(K, 12))` ([`PREFERRED`]; ties: the smaller `K`, fewer and larger
-/// regions); `finest` itself when it is at most [`MAX_OVERVIEW`].
-pub fn overview_count(costs: &[f64], finest: usize) -> usize {
-    if finest <= MAX_OVERVIEW {
+/// regions); `finest` itself when it is at most `most`. `most` is clamped to
+/// `MIN_OVERVIEW..=MAX_OVERVIEW` ([`most_overview`] gives it for a map).
+pub fn overview_count(costs: &[f64], finest: usize, most: usize) -> usize {
+    let most = most.clamp(MIN_OVERVIEW, MAX_OVERVIEW);
+    if finest <= most {
         return finest;
     }
     // heights[K] = H(K) for K in 1..finest (merges from finest down to K - 1).
@@ -123,7 +137,7 @@ pub fn overview_count(costs: &[f64], finest: usize) -> usize {
     }
     let eps = 1e-12 * h.max(f64::MIN_POSITIVE);
     let mut best = (MIN_OVERVIEW, f64::NEG_INFINITY);
-    for k in MIN_OVERVIEW..=MAX_OVERVIEW {
+    for k in MIN_OVERVIEW..=most {
         let off = k.max(PREFERRED) as f64 / k.min(PREFERRED) as f64;
         let jump = (heights[k] + eps) / (heights[k + 1] + eps) / off.sqrt();
         if jump > best.1 {
@@ -226,12 +240,13 @@ pub fn levels(map: &Map, finest: &Clustering) -> Vec<Level> {
         labels: finest.labels.clone(),
         icons: finest.icons.clone(),
     };
-    if map.is_empty() || k0 <= MAX_OVERVIEW {
+    let most = most_overview(map.len());
+    if map.is_empty() || k0 <= most {
         return vec![finest_level];
     }
     let merges = merges(map, finest);
     let costs: Vec<f64> = merges.iter().map(|m| m.1).collect();
-    let counts = level_counts(overview_count(&costs, k0), k0);
+    let counts = level_counts(overview_count(&costs, k0, most), k0);
     // Replay the merges, keeping a level at each wanted count (finest-first).
     let mut owner: Vec<usize> = (0..k0).collect();
     let mut out = Vec::with_capacity(counts.len());
@@ -468,7 +483,7 @@ mod tests {
                 }
             })
             .collect();
-        assert_eq!(overview_count(&costs, k0), 15);
+        assert_eq!(overview_count(&costs, k0, MAX_OVERVIEW), 15);
         // A jump outside 8..=24 does not count: the largest one inside does.
         let costs: Vec<f64> = (0..k0 - 1)
             .map(|i| match k0 - i {
@@ -478,16 +493,16 @@ mod tests {
                 _ => 400.0,
             })
             .collect();
-        assert_eq!(overview_count(&costs, k0), 9);
+        assert_eq!(overview_count(&costs, k0, MAX_OVERVIEW), 9);
         // A cheap merge after a dear one (centroid costs are not monotone) is no jump.
         let mut costs = vec![1.0; k0 - 1];
         costs[k0 - 30] = 50.0; // 30 → 29
         costs[k0 - 12] = 0.5; // 12 → 11
         costs[k0 - 11] = 60.0; // 11 → 10
-        assert_eq!(overview_count(&costs, k0), 11);
+        assert_eq!(overview_count(&costs, k0, MAX_OVERVIEW), 11);
         // Evenly growing costs (the same jump everywhere): about a dozen.
         let costs: Vec<f64> = (0..k0 - 1).map(|i| 1.05f64.powi(i as i32)).collect();
-        assert_eq!(overview_count(&costs, k0), PREFERRED);
+        assert_eq!(overview_count(&costs, k0, MAX_OVERVIEW), PREFERRED);
         // A jump far from a dozen must be larger to win: 1.3× at 24 loses to 1.2× at 12.
         let costs: Vec<f64> = (0..k0 - 1)
             .map(|i| match k0 - i {
@@ -496,14 +511,30 @@ mod tests {
                 _ => 1.56,
             })
             .collect();
-        assert_eq!(overview_count(&costs, k0), 12);
+        assert_eq!(overview_count(&costs, k0, MAX_OVERVIEW), 12);
         // Flat or zero costs still give a count in range; small finest levels are their own.
-        assert!((MIN_OVERVIEW..=MAX_OVERVIEW).contains(&overview_count(&vec![0.0; 99], 100)));
-        assert!(
-            (MIN_OVERVIEW..=MAX_OVERVIEW).contains(&overview_count(&vec![f64::INFINITY; 99], 100))
+        assert!((MIN_OVERVIEW..=MAX_OVERVIEW).contains(&overview_count(
+            &vec![0.0; 99],
+            100,
+            MAX_OVERVIEW
+        )));
+        assert!((MIN_OVERVIEW..=MAX_OVERVIEW).contains(&overview_count(
+            &vec![f64::INFINITY; 99],
+            100,
+            MAX_OVERVIEW
+        )));
+        assert_eq!(overview_count(&[1.0; 23], 24, MAX_OVERVIEW), 24);
+        assert_eq!(overview_count(&[], 3, MAX_OVERVIEW), 3);
+        // A smaller `most` bounds the choice: the clear jump at 15 is out of reach.
+        let costs: Vec<f64> = (0..k0 - 1)
+            .map(|i| if k0 - i > 15 { 1.0 } else { 10.0 })
+            .collect();
+        assert!(overview_count(&costs, k0, 13) <= 13);
+        assert_eq!(overview_count(&[1.0; 12], 13, 13), 13);
+        assert_eq!(
+            (most_overview(400), most_overview(100), most_overview(3192)),
+            (13, 8, 24)
         );
-        assert_eq!(overview_count(&[1.0; 23], 24), 24);
-        assert_eq!(overview_count(&[], 3), 3);
     }
 
     #[test]
@@ -518,10 +549,14 @@ mod tests {
             assert!(k0 > MAX_OVERVIEW, "{nx}x{ny}: only {k0} clusters");
             let got: Vec<usize> = lv.iter().map(Level::n_clusters).collect();
             assert_eq!(got, level_counts(got[0], k0), "{nx}x{ny}");
-            assert!((MIN_OVERVIEW..=MAX_OVERVIEW).contains(&got[0]), "{got:?}");
+            let most = most_overview(nx * ny);
+            assert!(
+                (MIN_OVERVIEW..=most).contains(&got[0]),
+                "{nx}x{ny}: {got:?}"
+            );
             let costs = merge_costs(&map, &finest);
             assert_eq!(costs.len(), k0 - 1);
-            assert_eq!(got[0], overview_count(&costs, k0));
+            assert_eq!(got[0], overview_count(&costs, k0, most));
         }
     }
 

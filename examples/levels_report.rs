@@ -30,7 +30,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
     }
     let t0 = std::time::Instant::now();
-    let lv = levels::levels(map, &g.clustering);
+    let lv = levels::levels(map, &g.clustering, &counts);
     let took = t0.elapsed();
     let d = map.median_neighbour_distance() as f64;
     println!(

@@ -32,9 +32,9 @@
 //! 4. Levels are kept at the counts [`level_counts`] gives: the overview, then about 2.5×
 //!    more at each step, and the finest level last.
 //! 5. Labels of a level are renumbered 0..k in raster order of their first node; a
-//!    cluster's icon is chosen by [`icons`]: among its nodes with the most room around them
-//!    (a square centred on the node that stays inside the cluster), the one nearest in
-//!    model space to the cluster's mean posture. So the icon lies inside its region, where a
+//!    cluster's icon is chosen by [`icons`]: among its nodes that frames map to, those with
+//!    the most room around them (a square centred on the node that stays inside the
+//!    cluster), the one nearest in model space to the cluster's mean posture. So the icon lies inside its region, where a
 //!    large icon fits, and shows the region's typical posture. The finest level keeps the
 //!    paper's own icons.
 
@@ -234,7 +234,7 @@ pub fn merge_costs(map: &Map, finest: &Clustering) -> Vec<f64> {
 
 /// The levels of `map` over its paper's clustering `finest`, overview first, `finest`'s own
 /// labels and icons last (see the module doc).
-pub fn levels(map: &Map, finest: &Clustering) -> Vec<Level> {
+pub fn levels(map: &Map, finest: &Clustering, frames: &[u64]) -> Vec<Level> {
     let k0 = finest.n_clusters();
     let finest_level = Level {
         labels: finest.labels.clone(),
@@ -259,7 +259,7 @@ pub fn levels(map: &Map, finest: &Clustering) -> Vec<Level> {
         let alive = k0 - i - 1;
         if wanted.peek() == Some(&&alive) {
             wanted.next();
-            out.push(level_of(map, finest, &owner));
+            out.push(level_of(map, finest, &owner, frames));
         }
         if wanted.peek().is_none() {
             break;
@@ -271,7 +271,7 @@ pub fn levels(map: &Map, finest: &Clustering) -> Vec<Level> {
 }
 
 /// A level from the current owner of every finest cluster: renumbered labels and icons.
-fn level_of(map: &Map, finest: &Clustering, owner: &[usize]) -> Level {
+fn level_of(map: &Map, finest: &Clustering, owner: &[usize], frames: &[u64]) -> Level {
     let mut renum = vec![u32::MAX; owner.len()];
     let mut next = 0u32;
     let labels: Vec<u32> = finest
@@ -286,7 +286,7 @@ fn level_of(map: &Map, finest: &Clustering, owner: &[usize]) -> Level {
             renum[o]
         })
         .collect();
-    let icons = icons(map, &labels, next as usize);
+    let icons = icons(map, &labels, next as usize, frames);
     Level { labels, icons }
 }
 
@@ -341,18 +341,29 @@ pub fn room(map: &Map, labels: &[u32]) -> Vec<u32> {
     room
 }
 
-/// Each cluster's icon (module doc, step 5): among the cluster's nodes whose [`room`] is
-/// at least 3/4 of its largest room, the node nearest in model space to the cluster's
-/// mean model vector; ties to the smallest id.
-pub fn icons(map: &Map, labels: &[u32], k: usize) -> Vec<u32> {
+/// Each cluster's icon (module doc, step 5): among the cluster's nodes that frames map to
+/// (all its nodes when none does, or when `frames` is empty), those whose [`room`] is at
+/// least 3/4 of the largest room among them; of these, the node nearest in model space to
+/// the cluster's mean model vector; ties to the smallest id. `frames` is the number of
+/// frames on each node (by node id), or empty when unknown: an icon is a key a user
+/// clicks, so it should be a posture the archive holds.
+pub fn icons(map: &Map, labels: &[u32], k: usize, frames: &[u64]) -> Vec<u32> {
     let dim = map.dim;
     let room = room(map, labels);
+    let held = |id: usize| frames.get(id).is_some_and(|&f| f > 0);
+    let mut any_held = vec![false; k];
+    for (id, &l) in labels.iter().enumerate() {
+        any_held[l as usize] |= held(id);
+    }
+    let eligible = |id: usize, l: usize| !any_held[l] || held(id);
     let mut best_room = vec![0u32; k];
     let mut size = vec![0usize; k];
     let mut sum = vec![0.0f64; k * dim];
     for (id, &l) in labels.iter().enumerate() {
         let l = l as usize;
-        best_room[l] = best_room[l].max(room[id]);
+        if eligible(id, l) {
+            best_room[l] = best_room[l].max(room[id]);
+        }
         size[l] += 1;
         for (s, &v) in sum[l * dim..(l + 1) * dim].iter_mut().zip(map.node(id)) {
             *s += v as f64;
@@ -361,7 +372,7 @@ pub fn icons(map: &Map, labels: &[u32], k: usize) -> Vec<u32> {
     let mut best = vec![(f64::INFINITY, u32::MAX); k];
     for (id, &l) in labels.iter().enumerate() {
         let l = l as usize;
-        if room[id] * 4 < best_room[l] * 3 {
+        if !eligible(id, l) || room[id] * 4 < best_room[l] * 3 {
             continue;
         }
         let n = size[l] as f64;
@@ -442,7 +453,7 @@ mod tests {
     /// A clustering given by its labels, with the levels' own icons.
     fn given(map: &Map, labels: Vec<u32>) -> Clustering {
         let k = labels.iter().max().map_or(0, |&l| l as usize + 1);
-        let icons = icons(map, &labels, k);
+        let icons = icons(map, &labels, k, &[]);
         Clustering {
             borders: vec![false; labels.len()],
             labels,
@@ -543,7 +554,7 @@ mod tests {
         for (nx, ny, seed) in [(49, 49, 1), (20, 20, 2), (30, 29, 3), (7, 40, 4)] {
             let map = noise_map(nx, ny, 5, seed);
             let finest = cluster(&map);
-            let lv = levels(&map, &finest);
+            let lv = levels(&map, &finest, &[]);
             check(&map, &lv, &finest);
             let k0 = finest.n_clusters();
             assert!(k0 > MAX_OVERVIEW, "{nx}x{ny}: only {k0} clusters");
@@ -612,7 +623,7 @@ mod tests {
         // its own: 1 + 18 = 19 overview regions.
         let (map, finest, distinct) = standing_and_distinct();
         assert_eq!(finest.n_clusters(), 54);
-        let lv = levels(&map, &finest);
+        let lv = levels(&map, &finest, &[]);
         check(&map, &lv, &finest);
         let overview = &lv[0];
         assert_eq!(overview.n_clusters(), 19);
@@ -655,7 +666,7 @@ mod tests {
         }
         let finest = given(&map, renumber(labels));
         assert_eq!(finest.n_clusters(), 57);
-        let lv = levels(&map, &finest);
+        let lv = levels(&map, &finest, &[]);
         check(&map, &lv, &finest);
         let overview = &lv[0];
         for c in 0..overview.n_clusters() as u32 {
@@ -683,7 +694,7 @@ mod tests {
         // (a 5 × 5 square would touch the map edge, which is room 0 itself).
         assert_eq!((at(1, 1), at(2, 2), at(3, 3), at(1, 3)), (1, 2, 1, 1));
         assert_eq!(at(6, 3), 0);
-        let ic = icons(&map, &labels, 2);
+        let ic = icons(&map, &labels, 2, &[]);
         assert_eq!(ic[0] as usize, map.id(2, 2), "the icon has the most room");
     }
 
@@ -699,7 +710,7 @@ mod tests {
             })
             .collect();
         let map = Map::zeros(nx, ny, 1);
-        let ic = icons(&map, &labels, 2);
+        let ic = icons(&map, &labels, 2, &[]);
         for (c, &icon) in ic.iter().enumerate() {
             let id = icon as usize;
             assert_eq!(labels[id], c as u32);
@@ -726,20 +737,36 @@ mod tests {
         let labels = vec![0u32; nx * ny];
         let r = room(&map, &labels);
         assert_eq!(r[centre], 4);
-        let ic = icons(&map, &labels, 1);
+        let ic = icons(&map, &labels, 1, &[]);
         assert_ne!(ic[0] as usize, centre);
         assert_eq!(r[ic[0] as usize], 3);
+    }
+
+    #[test]
+    fn icons_are_postures_the_archive_holds() {
+        // The same 9 × 9 region: with frames only on two edge nodes, the icon is one of
+        // them (a key no frame maps to would find nothing), the roomier one first.
+        let (nx, ny) = (9, 9);
+        let map = Map::zeros(nx, ny, 2);
+        let labels = vec![0u32; nx * ny];
+        let mut frames = vec![0u64; nx * ny];
+        frames[map.id(0, 4)] = 50;
+        frames[map.id(1, 4)] = 3;
+        assert_eq!(icons(&map, &labels, 1, &frames), vec![map.id(1, 4) as u32]);
+        // No frames anywhere: as without counts.
+        let none = vec![0u64; nx * ny];
+        assert_eq!(icons(&map, &labels, 1, &none), icons(&map, &labels, 1, &[]));
     }
 
     #[test]
     fn small_maps_have_one_level() {
         let map = noise_map(3, 3, 2, 9);
         let finest = cluster(&map);
-        let lv = levels(&map, &finest);
+        let lv = levels(&map, &finest, &[]);
         assert_eq!(lv.len(), 1);
         check(&map, &lv, &finest);
         let empty = Map::zeros(0, 0, 2);
-        let lv = levels(&empty, &cluster(&empty));
+        let lv = levels(&empty, &cluster(&empty), &[]);
         assert_eq!(lv.len(), 1);
         assert!(lv[0].labels.is_empty());
     }

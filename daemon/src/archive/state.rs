@@ -29,10 +29,13 @@ pub struct Generation {
 
 impl Generation {
     /// A generation from its record and every file's nodes on it.
+    /// The levels' icons are nodes frames map to at this point (levels are not redone as
+    /// takes land on the same map).
     pub fn new(record: GenerationRecord, bmus: HashMap<u32, Arc<[u32]>>, index: Index) -> Self {
+        let frames = frame_counts(record.map.len(), &bmus);
         Generation {
             searcher: Arc::new(BmuSearcher::new(&record.map)),
-            levels: Arc::new(levels::levels(&record.map, &record.clustering)),
+            levels: Arc::new(levels::levels(&record.map, &record.clustering, &frames)),
             record: Arc::new(record),
             index,
             bmus,
@@ -51,13 +54,7 @@ impl Generation {
 
     /// Frames mapped to every node.
     pub fn frame_counts(&self) -> Vec<u64> {
-        let mut counts = vec![0u64; self.record.map.len()];
-        for nodes in self.bmus.values() {
-            for &n in nodes.iter() {
-                counts[n as usize] += 1;
-            }
-        }
-        counts
+        frame_counts(self.record.map.len(), &self.bmus)
     }
 
     /// Refuses node ids outside the map.
@@ -279,4 +276,17 @@ mod tests {
         assert_eq!(d.frames, 30 + 40 + 41);
         assert_eq!(d.all, vec![(5, 5), (3, 3), (7, 3), (9, 9)]);
     }
+}
+
+/// Frames mapped to every node of a map of `nodes` nodes (nodes past the map are ignored).
+fn frame_counts(nodes: usize, bmus: &HashMap<u32, Arc<[u32]>>) -> Vec<u64> {
+    let mut counts = vec![0u64; nodes];
+    for file in bmus.values() {
+        for &n in file.iter() {
+            if let Some(c) = counts.get_mut(n as usize) {
+                *c += 1;
+            }
+        }
+    }
+    counts
 }

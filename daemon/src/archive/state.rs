@@ -244,6 +244,19 @@ impl Writer {
     }
 }
 
+/// Frames mapped to every node of a map of `nodes` nodes (nodes past the map are ignored).
+fn frame_counts(nodes: usize, bmus: &HashMap<u32, Arc<[u32]>>) -> Vec<u64> {
+    let mut counts = vec![0u64; nodes];
+    for file in bmus.values() {
+        for &n in file.iter() {
+            if let Some(c) = counts.get_mut(n as usize) {
+                *c += 1;
+            }
+        }
+    }
+    counts
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -276,17 +289,4 @@ mod tests {
         assert_eq!(d.frames, 30 + 40 + 41);
         assert_eq!(d.all, vec![(5, 5), (3, 3), (7, 3), (9, 9)]);
     }
-}
-
-/// Frames mapped to every node of a map of `nodes` nodes (nodes past the map are ignored).
-fn frame_counts(nodes: usize, bmus: &HashMap<u32, Arc<[u32]>>) -> Vec<u64> {
-    let mut counts = vec![0u64; nodes];
-    for file in bmus.values() {
-        for &n in file.iter() {
-            if let Some(c) = counts.get_mut(n as usize) {
-                *c += 1;
-            }
-        }
-    }
-    counts
 }

@@ -4,7 +4,7 @@
 // Plain modern JS, no framework; everything comes from the daemon's /api (see http.rs).
 // The map opens on the overview level of the clusters (levels.js) and zooms into regions.
 
-import { levelsOf, levelName, regionView, inView, inZoom, mainPostures } from '/levels.js';
+import { levelsOf, levelName, regionView, inView, inZoom, mainPostures, zoomLevel } from '/levels.js';
 
 const RESULTS_PAGE = 20;
 const FILES_PAGE = 25;
@@ -264,21 +264,23 @@ function renderLevels() {
   bar.append(out);
 }
 
-/// Zooms into region `label` of the shown level: its part of the map, one level finer.
+/// Zooms into region `label` of the shown level: its part of the map, at the first finer
+/// level that splits it (levels.js zoomLevel).
 function zoomInto(label) {
   const level = state.levels[state.level];
   state.view = regionView(state.map, level, label);
   // The region zoomed into stays outlined, the rest of the view dimmed.
   state.zoom = { level: state.level, label };
-  state.level = Math.min(state.levels.length - 1, state.level + 1);
+  state.level = zoomLevel(state.levels, state.level, label);
   layout();
 }
 
 function zoomOut() {
   const { nx, ny } = state.map.grid;
   state.view = { x0: 0, y0: 0, w: nx, h: ny };
+  // Back to the level zoomed from, or one level coarser when not zoomed.
+  state.level = state.zoom ? state.zoom.level : Math.max(0, state.level - 1);
   state.zoom = null;
-  state.level = Math.max(0, state.level - 1);
   layout();
 }
 

@@ -146,3 +146,16 @@ export function mainPostures(m, levels, li, label, k = 8) {
   }
   return picked;
 }
+
+/// The level to show when zooming into region `label` of level `li`: the first finer level
+/// that splits the region into two or more regions (a region can stay whole for a level or
+/// two), else single nodes (the last level).
+export function zoomLevel(levels, li, label) {
+  const members = [];
+  levels[li].labels.forEach((l, node) => { if (l === label) members.push(node); });
+  for (let next = li + 1; next < levels.length - 1; next++) {
+    const first = levels[next].labels[members[0]];
+    if (members.some((n) => levels[next].labels[n] !== first)) return next;
+  }
+  return levels.length - 1;
+}

@@ -138,7 +138,10 @@ try {
   const sizes = levels[0].icons.map((_, l) => levels[0].labels.filter((x) => x === l).length);
   const big = sizes.indexOf(Math.max(...sizes));
   await page.click(`.zoom[data-label="${big}"]`);
-  await page.waitForSelector('#map[data-level="1"]');
+  // One level finer, or further down when the region stays whole there.
+  await page.waitForSelector(`#map[data-zoom="0:${big}"]`);
+  const zlevel = Number(await page.getAttribute('#map', 'data-level'));
+  assert.ok(zlevel >= 1, `zoomed to level ${zlevel}`);
   const [vx, vy, vw, vh] = (await page.getAttribute('#map', 'data-view')).split(',').map(Number);
   const gx = (n) => n % expected.grid.nx;
   const gy = (n) => Math.floor(n / expected.grid.nx);
@@ -146,10 +149,10 @@ try {
     if (l === big) assert.ok(gx(n) >= vx && gx(n) < vx + vw && gy(n) >= vy && gy(n) < vy + vh, `node ${n} of the region is in view`);
   });
   const zoomedIcons = await shownIcons();
-  const finer = levels[Math.min(1, last)];
-  assert.ok(zoomedIcons.length >= 1, 'icons in the zoomed view');
+  const finer = levels[Math.min(zlevel, last)];
+  assert.ok(zoomedIcons.length >= 2 || levels.length === 1, `${zoomedIcons.length} icons in the zoomed view: the region splits`);
   for (const n of zoomedIcons) {
-    assert.ok(finer.icons.includes(n) || levels.length === 1, `icon ${n} is an icon of level 1`);
+    assert.ok(zlevel > last || finer.icons.includes(n) || levels.length === 1, `icon ${n} is an icon of level ${zlevel}`);
     assert.ok(gx(n) >= vx && gx(n) < vx + vw && gy(n) >= vy && gy(n) < vy + vh, `icon ${n} in view`);
   }
   const zcell = Number(await page.getAttribute('#map', 'data-cell'));
@@ -163,7 +166,7 @@ try {
   await page.click('#clear-keys');
   await page.click('#zoom-out');
   await page.waitForSelector(`#map[data-level="0"][data-view="0,0,${expected.grid.nx},${expected.grid.ny}"]`);
-  ok(`zoomed into overview region ${big} (view ${vx},${vy} ${vw}×${vh}, ${zoomedIcons.length} icons of level 1), keyed a node there, zoomed out`);
+  ok(`zoomed into overview region ${big} (view ${vx},${vy} ${vw}×${vh}, ${zoomedIcons.length} icons of level ${zlevel}), keyed a node there, zoomed out`);
 
   // --- The wheel (issue 17): a plain wheel over the map scrolls the page, Ctrl + wheel zooms
   {
@@ -180,7 +183,7 @@ try {
     await page.keyboard.down('Control');
     await page.mouse.wheel(0, -120);
     await page.keyboard.up('Control');
-    await page.waitForSelector(`#map[data-level="1"][data-zoom="0:${big}"]`);
+    await page.waitForSelector(`#map[data-level="${zlevel}"][data-zoom="0:${big}"]`);
     await page.click('#zoom-out');
     await page.waitForSelector(`#map[data-level="0"][data-zoom=""]`);
     ok('a plain wheel leaves the map alone, Ctrl + wheel zooms into the region under the pointer');

@@ -11,8 +11,55 @@ export function levelsOf(m) {
     : [{ clusters: m.clusters.length, labels: m.labels, icons: m.clusters.map((c) => c.icon_node), nodes: false }];
   const identity = Array.from({ length: n }, (_, i) => i);
   levels.push({ clusters: n, labels: identity, icons: identity, nodes: true });
-  for (const l of levels) l.stats = regionStats(m, l);
+  for (const l of levels) {
+    l.stats = regionStats(m, l);
+    l.room = l.nodes ? null : roomOf(m, l.labels);
+  }
   return levels;
+}
+
+/// Room of every node (as engine::levels::room): the largest r such that the
+/// (2r + 1)-node square centred on the node lies on the map and in the node's region; an
+/// icon of half-size (r + 0.5) cells centred there stays inside its region.
+export function roomOf(m, labels) {
+  const { nx, ny } = m.grid;
+  const n = nx * ny;
+  const room = new Array(n).fill(-1);
+  const same = (id, dx, dy) => {
+    const x = (id % nx) + dx;
+    const y = Math.floor(id / nx) + dy;
+    if (x < 0 || y < 0 || x >= nx || y >= ny) return -1;
+    const k = y * nx + x;
+    return labels[k] === labels[id] ? k : -1;
+  };
+  const around = [[-1, -1], [0, -1], [1, -1], [-1, 0], [1, 0], [-1, 1], [0, 1], [1, 1]];
+  let frontier = [];
+  for (let id = 0; id < n; id++) {
+    if (around.some(([dx, dy]) => same(id, dx, dy) < 0)) {
+      room[id] = 0;
+      frontier.push(id);
+    }
+  }
+  for (let r = 1; frontier.length; r++) {
+    const next = [];
+    for (const id of frontier) {
+      for (const [dx, dy] of around) {
+        const k = same(id, dx, dy);
+        if (k >= 0 && room[k] < 0) {
+          room[k] = r;
+          next.push(k);
+        }
+      }
+    }
+    frontier = next;
+  }
+  return room;
+}
+
+/// Whether node `node` lies in the zoomed region `zoom` ({level, label} of `levels`, or
+/// null when not zoomed: every node does).
+export function inZoom(levels, zoom, node) {
+  return !zoom || levels[zoom.level].labels[node] === zoom.label;
 }
 
 /// Per region: node count, frames, grid bounding box.
@@ -68,8 +115,8 @@ export function inView(m, view, node) {
   return x >= view.x0 && y >= view.y0 && x < view.x0 + view.w && y < view.y0 + view.h;
 }
 
-/// Up to `k` main postures of region `label` of level `li`: the icons of the paper's
-/// clusters inside it, the most frames first; for a region of one paper cluster (or the
+/// Up to `k` main postures of region `label` of level `li`: its own icon, then the icons
+/// of the paper's clusters inside it, the most frames first; for a region of one paper cluster (or the
 /// paper's level itself), its most visited nodes at least a few cells apart.
 export function mainPostures(m, levels, li, label, k = 8) {
   const level = levels[li];
@@ -79,10 +126,13 @@ export function mainPostures(m, levels, li, label, k = 8) {
   level.labels.forEach((l, node) => { if (l === label) members.push(node); });
   const children = [...new Set(members.map((n) => paper.labels[n]))];
   if (children.length >= 2) {
-    return children
+    // The region's own icon (the one on the map) first, then its paper clusters' icons.
+    const own = level.icons[label];
+    const icons = children
       .sort((a, b) => paper.stats[b].frames - paper.stats[a].frames || a - b)
-      .slice(0, k)
-      .map((c) => paper.icons[c]);
+      .map((c) => paper.icons[c])
+      .filter((n) => n !== own);
+    return [own, ...icons].slice(0, k);
   }
   const { nx } = m.grid;
   const gap = Math.max(2, Math.round(Math.sqrt(members.length) / 3));
@@ -95,4 +145,17 @@ export function mainPostures(m, levels, li, label, k = 8) {
     if (far) picked.push(n);
   }
   return picked;
+}
+
+/// The level to show when zooming into region `label` of level `li`: the first finer level
+/// that splits the region into two or more regions (a region can stay whole for a level or
+/// two), else single nodes (the last level).
+export function zoomLevel(levels, li, label) {
+  const members = [];
+  levels[li].labels.forEach((l, node) => { if (l === label) members.push(node); });
+  for (let next = li + 1; next < levels.length - 1; next++) {
+    const first = levels[next].labels[members[0]];
+    if (members.some((n) => levels[next].labels[n] !== first)) return next;
+  }
+  return levels.length - 1;
 }

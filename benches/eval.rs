@@ -47,6 +47,7 @@ mod heldout;
 use motionmap_engine::bmu::BmuSearcher;
 use motionmap_engine::index::{self, Index, Query};
 use motionmap_engine::map::Map;
+use motionmap_engine::rank::{self, Track};
 use motionmap_engine::som::{self, Cooling, Init, TrainConfig, Trainer};
 use motionmap_engine::{bvh, pose, samples};
 use rayon::prelude::*;
@@ -475,6 +476,10 @@ struct Built {
     map: Map,
     index: Index,
     bmus: Vec<Vec<u32>>,
+    /// Per take, the running path length of its nodes (`rank::path_lengths`).
+    paths: Vec<Vec<f32>>,
+    /// The map's unit of scores (`rank::unit`).
+    unit: f32,
     samples: usize,
     qe: f32,
     te: f32,
@@ -515,16 +520,29 @@ fn build(vectors: &[Vec<f32>], dim: usize, s: &Setting, seed: u64) -> Built {
     }
     let neighbour = map.median_neighbour_distance();
     let nearest = median_nearest_node_distance(&map);
+    let paths = bmus.iter().map(|b| rank::path_lengths(&map, b)).collect();
     Built {
+        unit: rank::unit(&map),
         map,
         index: idx,
         bmus,
+        paths,
         samples: set.len(),
         qe,
         te,
         train_secs,
         neighbour,
         nearest,
+    }
+}
+
+impl Built {
+    /// Take `f`'s frames as ranking reads them.
+    fn track(&self, f: u32) -> Option<Track<'_>> {
+        Some(Track {
+            nodes: self.bmus.get(f as usize)?,
+            path: self.paths.get(f as usize)?,
+        })
     }
 }
 

@@ -263,7 +263,7 @@ async fn daemon_run(label: &str, archive: &Path, files: u64) {
             }
             lat.sort();
             println!(
-                "| {n} | {t} | {:.0?} | {:.0?} | {:.0} |",
+                "| {n} | {t} | {:.1?} | {:.1?} | {:.0} |",
                 lat[lat.len() / 2],
                 lat[lat.len() * 99 / 100],
                 segs as f64 / lat.len() as f64

@@ -1,8 +1,10 @@
 //! Times in-process searches on a daemon's index database, to see where a slow query's time
-//! goes (issue 5). `cargo run --release --example search_profile -- DB [T ...]`.
+//! goes (issue 5), search and ranking apart (issue 13). `cargo run --release --example search_profile -- DB [T ...]`.
 
 use motionmap_daemon::store::Store;
 use motionmap_engine::index::{self, Index, Query};
+use motionmap_engine::rank::{self, Order, Scorer, Track};
+use std::collections::HashMap;
 use std::time::Instant;
 
 fn main() {
@@ -22,6 +24,18 @@ fn main() {
         g.map.len()
     );
     let bmus = snap.bmus;
+    let paths: HashMap<u32, Vec<f32>> = bmus
+        .iter()
+        .map(|(f, b)| (*f, rank::path_lengths(&g.map, b)))
+        .collect();
+    let by_file: HashMap<u32, Track> = bmus
+        .iter()
+        .map(|(f, b)| {
+            let path = &paths[f];
+            (*f, Track { nodes: b, path })
+        })
+        .collect();
+    let unit = rank::unit(&g.map);
     for &t in if ts.is_empty() {
         &[0.0, 0.12, 0.25, 0.5][..]
     } else {
@@ -31,6 +45,7 @@ fn main() {
             let mut lat = Vec::new();
             let mut expand_s = 0.0;
             let mut segs = 0;
+            let mut rank_lat = Vec::new();
             for (_, b) in bmus.iter().take(200) {
                 let keys: Vec<u32> = (0..n).map(|k| b[(2 * k + 1) * b.len() / (2 * n)]).collect();
                 let t0 = Instant::now();
@@ -43,13 +58,22 @@ fn main() {
                 let r = index::search(&index, &g.map, &q).unwrap();
                 lat.push(t0.elapsed());
                 segs += r.segments.len();
+                let t0 = Instant::now();
+                let mut scored = Scorer::new(&g.map, unit, q.keys())
+                    .score_all(&r.segments, |f| by_file.get(&f).copied());
+                rank::best(&mut scored, Order::Rank, 100);
+                std::hint::black_box(&scored);
+                rank_lat.push(t0.elapsed());
             }
             lat.sort();
+            rank_lat.sort();
             println!(
-                "T {t} keys {n}: p50 {:?} p99 {:?} max {:?}; expand alone {:.0} µs/query; {} segments/query",
+                "T {t} keys {n}: search p50 {:?} p99 {:?} max {:?}; rank best 100 p50 {:?} p99 {:?}; expand alone {:.0} µs/query; {} segments/query",
                 lat[lat.len() / 2],
                 lat[lat.len() * 99 / 100],
                 lat.last().unwrap(),
+                rank_lat[rank_lat.len() / 2],
+                rank_lat[rank_lat.len() * 99 / 100],
                 expand_s * 1e6 / lat.len() as f64,
                 segs / lat.len()
             );

@@ -277,9 +277,8 @@ fn key_queries(takes: &[&Take], b: &Built, keys: usize, t_steps: f32) -> Vec<Vec
             DETOUR_WEIGHTS
                 .iter()
                 .map(|&w| {
-                    let scorer = Scorer::with_weight(&b.map, &key_nodes, w);
-                    let mut scored =
-                        scorer.score_all(&r.segments, |f| b.bmus.get(f as usize).map(|v| &v[..]));
+                    let scorer = Scorer::with_weight(&b.map, b.unit, &key_nodes, w);
+                    let mut scored = scorer.score_all(&r.segments, |f| b.track(f));
                     rank::best(&mut scored, Order::Rank, usize::MAX);
                     let files = distinct(scored.iter().map(|s| s.segment.file));
                     figures(&files, q, takes, takes.len())
@@ -307,10 +306,11 @@ fn clip_queries(takes: &[&Take], b: &Built, params: &LikeParams) -> Vec<Q> {
             let found = similar::candidates(
                 &b.index,
                 &b.map,
+                b.unit,
                 &plan,
                 params.candidates,
                 |_| true,
-                |f| b.bmus.get(f as usize).map(|v| &v[..]),
+                |f| b.track(f),
             )
             .expect("clip search");
             let clip =

@@ -35,7 +35,7 @@ pub struct Config {
     #[arg(long, env = "MOTIONMAP_DEMO")]
     #[serde(default)]
     pub demo: bool,
-    /// Epochs for map training [default: 40 for the batch trainer, 1000 for the online one].
+    /// Epochs for map training [default: 60 for the batch trainer, 1000 for the online one].
     #[arg(long, env = "MOTIONMAP_EPOCHS")]
     pub epochs: Option<usize>,
     /// Trainer for map training: batch or online (the paper's) [default: batch].

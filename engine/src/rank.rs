@@ -17,8 +17,11 @@
 //! `score = key fit + DETOUR_WEIGHT × detour`. Ties (a one-key search at T = 0 gives every
 //! run the same score) keep the file order.
 //!
-//! The per-frame nodes of every file come from the caller (the daemon keeps them in memory,
-//! the eval harness has them), so scoring costs one pass over each segment's frames.
+//! The per-frame nodes of every file, and the running length of the path they trace
+//! ([`path_lengths`], computed once per file and map), come from the caller as a [`Track`] (the
+//! daemon keeps them in memory, the eval harness has them), so the detour costs two lookups and
+//! only a middle key's nearest frame needs a pass over the segment's frames. The unit d̃ is
+//! computed once per map too ([`unit`]).
 
 use crate::index::{FileId, Segment};
 use crate::map::Map;
@@ -43,10 +46,43 @@ pub struct Scored {
     pub score: f32,
 }
 
+/// A file's frames as ranking reads them.
+#[derive(Clone, Copy, Debug)]
+pub struct Track<'a> {
+    /// Node of every frame.
+    pub nodes: &'a [u32],
+    /// Per frame, the length of the path over the model vectors from frame 0 to it
+    /// ([`path_lengths`] of `nodes`).
+    pub path: &'a [f32],
+}
+
+/// The running length of the path `nodes` trace over `map`'s model vectors: entry i sums the
+/// distances of consecutive frames' nodes up to frame i (0 for frame 0).
+pub fn path_lengths(map: &Map, nodes: &[u32]) -> Vec<f32> {
+    let mut out = Vec::with_capacity(nodes.len());
+    let mut total = 0.0f64;
+    let mut prev = None;
+    for &n in nodes {
+        if let Some(p) = prev
+            && p != n
+        {
+            total += distance(map.node(p as usize), map.node(n as usize)) as f64;
+        }
+        out.push(total as f32);
+        prev = Some(n);
+    }
+    out
+}
+
+/// The unit of scores on `map`: its median neighbour distance d̃ (1 on a map without one).
+pub fn unit(map: &Map) -> f32 {
+    let d = map.median_neighbour_distance();
+    if d > 0.0 { d } else { 1.0 }
+}
+
 /// Scores segments found for one sequence of keys on one map.
 #[derive(Clone, Debug)]
-pub struct Scorer<'m> {
-    map: &'m Map,
+pub struct Scorer {
     /// Per collapsed key, its distance to every node, in units of d̃.
     tables: Vec<Vec<f32>>,
     /// d̃ (never 0).
@@ -56,25 +92,25 @@ pub struct Scorer<'m> {
     detour_weight: f32,
 }
 
-impl<'m> Scorer<'m> {
-    /// A scorer for `keys` (consecutive equal keys collapse, as in the search) on `map`.
+impl Scorer {
+    /// A scorer for `keys` (consecutive equal keys collapse, as in the search) on `map`, whose
+    /// [`unit`] is `unit`.
     ///
     /// # Panics
     /// If a key is not a node of `map` (the search refuses those first).
-    pub fn new(map: &'m Map, keys: &[u32]) -> Scorer<'m> {
-        Self::with_weight(map, keys, DETOUR_WEIGHT)
+    pub fn new(map: &Map, unit: f32, keys: &[u32]) -> Scorer {
+        Self::with_weight(map, unit, keys, DETOUR_WEIGHT)
     }
 
     /// [`Scorer::new`] with another detour weight (the eval harness sweeps it).
-    pub fn with_weight(map: &'m Map, keys: &[u32], detour_weight: f32) -> Scorer<'m> {
+    pub fn with_weight(map: &Map, unit: f32, keys: &[u32], detour_weight: f32) -> Scorer {
         let mut collapsed: Vec<u32> = Vec::with_capacity(keys.len());
         for &k in keys {
             if collapsed.last() != Some(&k) {
                 collapsed.push(k);
             }
         }
-        let d = map.median_neighbour_distance();
-        let unit = if d > 0.0 { d } else { 1.0 };
+        let unit = if unit > 0.0 { unit } else { 1.0 };
         let tables = collapsed
             .iter()
             .map(|&k| {
@@ -89,7 +125,6 @@ impl<'m> Scorer<'m> {
             .map(|w| distance(map.node(w[0] as usize), map.node(w[1] as usize)) / unit)
             .sum();
         Scorer {
-            map,
             tables,
             unit,
             direct,
@@ -97,15 +132,17 @@ impl<'m> Scorer<'m> {
         }
     }
 
-    /// The score of frames `start..=end` of a file whose per-frame nodes are `nodes`; a segment
-    /// outside `nodes` (a file that changed under the caller) scores `f32::INFINITY`.
-    pub fn score(&self, nodes: &[u32], start: u32, end: u32) -> f32 {
-        let Some(frames) = nodes.get(start as usize..=end as usize) else {
+    /// The score of frames `start..=end` of a file whose frames are `track`; a segment
+    /// outside it (a file that changed under the caller) scores `f32::INFINITY`.
+    pub fn score(&self, track: Track, start: u32, end: u32) -> f32 {
+        let (s, e) = (start as usize, end as usize);
+        let (Some(frames), Some(&from), Some(&to)) =
+            (track.nodes.get(s..=e), track.path.get(s), track.path.get(e))
+        else {
             return f32::INFINITY;
         };
         let m = self.tables.len();
-        let first = self.tables[0][frames[0] as usize];
-        let mut fit = first;
+        let mut fit = self.tables[0][frames[0] as usize];
         if m > 1 {
             fit += self.tables[m - 1][frames[frames.len() - 1] as usize];
         }
@@ -117,36 +154,30 @@ impl<'m> Scorer<'m> {
             fit += best;
         }
         fit /= m as f32;
-        let mut path = 0.0f32;
-        for w in frames.windows(2) {
-            if w[0] != w[1] {
-                path += distance(self.map.node(w[0] as usize), self.map.node(w[1] as usize))
-                    / self.unit;
-            }
-        }
+        let path = (to - from).max(0.0) / self.unit;
         let detour = (path - self.direct).max(0.0) / (self.direct + 1.0);
         fit + self.detour_weight * detour
     }
 
-    /// Scores `segments`, looking up each file's nodes with `nodes_of` (a file without
-    /// nodes scores `f32::INFINITY`).
+    /// Scores `segments`, looking up each file's track with `track_of` (a file without one
+    /// scores `f32::INFINITY`).
     pub fn score_all<'a>(
         &self,
         segments: &[Segment],
-        nodes_of: impl Fn(FileId) -> Option<&'a [u32]>,
+        track_of: impl Fn(FileId) -> Option<Track<'a>>,
     ) -> Vec<Scored> {
         let mut out = Vec::with_capacity(segments.len());
-        let mut cached: Option<(FileId, Option<&'a [u32]>)> = None;
+        let mut cached: Option<(FileId, Option<Track<'a>>)> = None;
         for &segment in segments {
-            let nodes = match cached {
-                Some((f, n)) if f == segment.file => n,
+            let track = match cached {
+                Some((f, t)) if f == segment.file => t,
                 _ => {
-                    let n = nodes_of(segment.file);
-                    cached = Some((segment.file, n));
-                    n
+                    let t = track_of(segment.file);
+                    cached = Some((segment.file, t));
+                    t
                 }
             };
-            let score = nodes.map_or(f32::INFINITY, |n| self.score(n, segment.start, segment.end));
+            let score = track.map_or(f32::INFINITY, |t| self.score(t, segment.start, segment.end));
             out.push(Scored { segment, score });
         }
         out
@@ -178,13 +209,24 @@ pub fn best(scored: &mut Vec<Scored>, order: Order, limit: usize) {
     scored.sort_unstable_by(cmp);
 }
 
-/// Euclidean distance of two model vectors in f32 (ranking needs no more precision).
+/// Euclidean distance of two model vectors in f32 (ranking needs no more precision), summed
+/// in eight lanes so the compiler can vectorise it.
 fn distance(a: &[f32], b: &[f32]) -> f32 {
-    a.iter()
-        .zip(b)
+    let mut lanes = [0.0f32; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let tail: f32 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
         .map(|(x, y)| (x - y) * (x - y))
-        .sum::<f32>()
-        .sqrt()
+        .sum();
+    for (x, y) in ca.zip(cb) {
+        for i in 0..8 {
+            let d = x[i] - y[i];
+            lanes[i] += d * d;
+        }
+    }
+    (lanes.iter().sum::<f32>() + tail).sqrt()
 }
 
 #[cfg(test)]
@@ -201,6 +243,12 @@ mod tests {
         }
     }
 
+    /// Scores frames `start..=end` of `nodes` on `map` with a fresh track.
+    fn score(s: &Scorer, map: &Map, nodes: &[u32], start: u32, end: u32) -> f32 {
+        let path = path_lengths(map, nodes);
+        s.score(Track { nodes, path: &path }, start, end)
+    }
+
     fn seg(file: FileId, start: u32, end: u32) -> Segment {
         Segment { file, start, end }
     }
@@ -208,28 +256,36 @@ mod tests {
     #[test]
     fn direct_path_scores_zero_and_detours_cost() {
         let map = line(6);
-        let s = Scorer::new(&map, &[1, 1, 3]);
+        let s = Scorer::new(&map, unit(&map), &[1, 1, 3]);
         // 1 → 2 → 3: the direct path, exact keys.
-        assert_eq!(s.score(&[1, 1, 2, 3], 0, 3), 0.0);
+        assert_eq!(score(&s, &map, &[1, 1, 2, 3], 0, 3), 0.0);
         // 1 → 5 → 3: path 4 + 2 = 6 against D = 2: detour (6 − 2) / 3.
-        let wander = s.score(&[1, 5, 3], 0, 2);
+        let wander = score(&s, &map, &[1, 5, 3], 0, 2);
         assert!((wander - 4.0 / 3.0).abs() < 1e-6, "{wander}");
         // Starting one node off the key: fit (1 + 0) / 2, path 3 against 2.
-        let off = s.score(&[0, 1, 2, 3], 0, 3);
+        let off = score(&s, &map, &[0, 1, 2, 3], 0, 3);
         assert!((off - (0.5 + 1.0 / 3.0)).abs() < 1e-6, "{off}");
-        assert!(s.score(&[1, 3], 0, 5).is_infinite());
+        // Only the segment's own part of the path counts: 5 → 1 → 2 → 3 from frame 1.
+        assert_eq!(score(&s, &map, &[5, 1, 2, 3], 1, 3), 0.0);
+        assert!(score(&s, &map, &[1, 3], 0, 5).is_infinite());
+        // A track whose path is shorter than its nodes (a changed file) scores infinite too.
+        let short = Track {
+            nodes: &[1, 2, 3],
+            path: &[0.0, 1.0],
+        };
+        assert!(s.score(short, 0, 2).is_infinite());
         // One key: the run's own node, no path.
-        let one = Scorer::new(&map, &[2]);
-        assert_eq!(one.score(&[2, 2, 2], 0, 2), 0.0);
-        assert_eq!(one.score(&[3], 0, 0), 1.0);
+        let one = Scorer::new(&map, unit(&map), &[2]);
+        assert_eq!(score(&one, &map, &[2, 2, 2], 0, 2), 0.0);
+        assert_eq!(score(&one, &map, &[3], 0, 0), 1.0);
     }
 
     #[test]
     fn middle_keys_take_their_nearest_frame() {
         let map = line(8);
-        let s = Scorer::with_weight(&map, &[0, 4, 2], 0.0);
+        let s = Scorer::with_weight(&map, unit(&map), &[0, 4, 2], 0.0);
         // Middle key 4: nearest frame node 3 → fit (0 + 1 + 0) / 3.
-        let got = s.score(&[0, 3, 2], 0, 2);
+        let got = score(&s, &map, &[0, 3, 2], 0, 2);
         assert!((got - 1.0 / 3.0).abs() < 1e-6, "{got}");
     }
 
@@ -265,18 +321,57 @@ mod tests {
     #[test]
     fn score_all_looks_files_up_once_per_run_of_segments() {
         let map = line(4);
-        let s = Scorer::new(&map, &[0, 2]);
+        let s = Scorer::new(&map, unit(&map), &[0, 2]);
         let a: Vec<u32> = vec![0, 1, 2, 3];
+        let path = path_lengths(&map, &a);
         let segments = [seg(0, 0, 2), seg(0, 0, 3), seg(7, 0, 1)];
         let calls = std::cell::Cell::new(0);
         let got = s.score_all(&segments, |f| {
             calls.set(calls.get() + 1);
-            (f == 0).then_some(a.as_slice())
+            (f == 0).then_some(Track {
+                nodes: &a,
+                path: &path,
+            })
         });
         assert_eq!(calls.get(), 2);
         assert_eq!(got[0].score, 0.0);
         // Ends on 3, one off key 2: fit 0.5; path 3 against 2: detour 1 / 3.
         assert!((got[1].score - (0.5 + 1.0 / 3.0)).abs() < 1e-6);
         assert!(got[2].score.is_infinite());
+    }
+
+    #[test]
+    fn path_lengths_sum_the_steps_and_the_lanes_match_a_plain_distance() {
+        // A 2-d map of 3 nodes in 11 dimensions (lanes and a tail).
+        let dim = 11;
+        let nodes: Vec<f32> = (0..3 * dim).map(|i| ((i * 7) % 5) as f32 * 0.3).collect();
+        let map = Map {
+            nx: 3,
+            ny: 1,
+            dim,
+            nodes,
+        };
+        let plain = |a: usize, b: usize| -> f32 {
+            map.node(a)
+                .iter()
+                .zip(map.node(b))
+                .map(|(x, y)| (x - y) * (x - y))
+                .sum::<f32>()
+                .sqrt()
+        };
+        assert!((distance(map.node(0), map.node(2)) - plain(0, 2)).abs() < 1e-5);
+        let path = path_lengths(&map, &[0, 0, 2, 1, 1, 0]);
+        let want = [
+            0.0,
+            0.0,
+            plain(0, 2),
+            plain(0, 2) + plain(2, 1),
+            plain(0, 2) + plain(2, 1),
+            plain(0, 2) + plain(2, 1) + plain(1, 0),
+        ];
+        for (got, want) in path.iter().zip(want) {
+            assert!((got - want).abs() < 1e-5, "{path:?} against {want}");
+        }
+        assert!(path_lengths(&map, &[]).is_empty());
     }
 }

@@ -12,7 +12,7 @@
 
 use crate::index::{self, FileId, Index, Plan, Query, SearchError, Segment};
 use crate::map::Map;
-use crate::rank::{self, Order, Scored, Scorer};
+use crate::rank::{self, Order, Scored, Scorer, Track};
 
 /// Keys taken from a clip (chosen held out: `cargo bench --bench eval -- --heldout` picked 4
 /// keys at half a step in all three folds over styles; clip P@5 0.86 against 0.80 for 3 keys
@@ -175,14 +175,16 @@ pub fn plan(map: &Map, clip_nodes: &[u32], params: &LikeParams) -> Result<Plan, 
 }
 
 /// The candidates of a clip's [`plan`]: the paper's search, only files `allow` passes (asked
-/// once per file), scored by [`Scorer`] and cut to the best `keep`.
+/// once per file), scored by [`Scorer`] (`unit` is the map's [`rank::unit`], files' tracks
+/// from `track_of`) and cut to the best `keep`.
 pub fn candidates<'a>(
     idx: &Index,
     map: &Map,
+    unit: f32,
     plan: &Plan,
     keep: usize,
     allow: impl Fn(FileId) -> bool,
-    nodes_of: impl Fn(FileId) -> Option<&'a [u32]>,
+    track_of: impl Fn(FileId) -> Option<Track<'a>>,
 ) -> Result<Candidates, SearchError> {
     let r = index::run(idx, plan)?;
     let mut last: Option<(FileId, bool)> = None;
@@ -206,8 +208,8 @@ pub fn candidates<'a>(
             prev = Some(seg.file);
         }
     }
-    let scorer = Scorer::new(map, plan.query().keys());
-    let mut best = scorer.score_all(&segments, nodes_of);
+    let scorer = Scorer::new(map, unit, plan.query().keys());
+    let mut best = scorer.score_all(&segments, track_of);
     rank::best(&mut best, Order::Rank, keep);
     Ok(Candidates {
         best,

@@ -116,10 +116,11 @@ impl Archive {
             // Already in file order: only the returned ones need a score.
             segments.truncate(search.limit);
         }
-        let nodes = |f| g.bmus.get(&f).map(|n| &n[..]);
-        let mut scored = Scorer::new(g.map(), search.query.keys()).score_all(&segments, nodes);
+        let track = |f| g.track(f);
+        let mut scored =
+            Scorer::new(g.map(), g.unit, search.query.keys()).score_all(&segments, track);
         if let Some((keys, only)) = &mirrored {
-            scored.extend(Scorer::new(g.map(), keys).score_all(only, nodes));
+            scored.extend(Scorer::new(g.map(), g.unit, keys).score_all(only, track));
         }
         rank::best(&mut scored, search.order, search.limit);
         let mut segments = with_paths(&scored, &s);
@@ -177,10 +178,11 @@ impl Archive {
             let found = similar::candidates(
                 &g.index,
                 g.map(),
+                g.unit,
                 plan,
                 params.candidates,
                 |f| s.paths.get(&f).is_some_and(|p| like.files.allows(p)),
-                |f| g.bmus.get(&f).map(|n| &n[..]),
+                |f| g.track(f),
             )?;
             let paths: HashMap<FileId, String> = found
                 .best

@@ -8,6 +8,7 @@ use motionmap_engine::bmu::BmuSearcher;
 use motionmap_engine::index::Index;
 use motionmap_engine::levels::{self, Level};
 use motionmap_engine::map::Map;
+use motionmap_engine::rank::{self, Track};
 use motionmap_engine::samples::SampleSet;
 use motionmap_engine::take;
 use std::collections::{BTreeMap, BTreeSet, HashMap};
@@ -25,6 +26,10 @@ pub struct Generation {
     pub index: Index,
     /// Node of every frame, per file id.
     pub bmus: HashMap<u32, Arc<[u32]>>,
+    /// Per file id, the running length of its frames' path over the map (ranking's detour).
+    paths: HashMap<u32, Arc<[f32]>>,
+    /// The map's unit of scores ([`rank::unit`]).
+    pub unit: f32,
 }
 
 impl Generation {
@@ -33,13 +38,36 @@ impl Generation {
     /// takes land on the same map).
     pub fn new(record: GenerationRecord, bmus: HashMap<u32, Arc<[u32]>>, index: Index) -> Self {
         let frames = frame_counts(record.map.len(), &bmus);
+        let paths = bmus
+            .iter()
+            .map(|(&f, n)| (f, rank::path_lengths(&record.map, n).into()))
+            .collect();
         Generation {
             searcher: Arc::new(BmuSearcher::new(&record.map)),
             levels: Arc::new(levels::levels(&record.map, &record.clustering, &frames)),
+            unit: rank::unit(&record.map),
             record: Arc::new(record),
             index,
             bmus,
+            paths,
         }
+    }
+
+    /// A file's frames as ranking reads them.
+    pub fn track(&self, id: u32) -> Option<Track<'_>> {
+        Some(Track {
+            nodes: self.bmus.get(&id)?,
+            path: self.paths.get(&id)?,
+        })
+    }
+
+    /// Adds (or replaces) a file's nodes and runs.
+    pub fn add_file(&mut self, id: u32, nodes: Arc<[u32]>) {
+        self.remove_file(id);
+        self.index.add_file(id, &nodes);
+        self.paths
+            .insert(id, rank::path_lengths(&self.record.map, &nodes).into());
+        self.bmus.insert(id, nodes);
     }
 
     /// The generation's id.
@@ -75,6 +103,7 @@ impl Generation {
     pub fn remove_file(&mut self, id: u32) {
         self.index.remove_file(id);
         self.bmus.remove(&id);
+        self.paths.remove(&id);
     }
 }
 

@@ -431,10 +431,9 @@ impl Archive {
                 t.push((id, c.vectors.is_some()));
             }
             if let Some(g) = s.generation.as_mut() {
-                g.remove_file(id);
-                if let Some(b) = nodes {
-                    g.index.add_file(id, &b);
-                    g.bmus.insert(id, b.into());
+                match nodes {
+                    Some(b) => g.add_file(id, b.into()),
+                    None => g.remove_file(id),
                 }
             }
             let path = c.record.path.clone();

@@ -1,7 +1,7 @@
 """motionmap for Blender: search a motionmapd archive by posture and import segments.
 
-A panel in the 3D view's sidebar (N, tab "motionmap") connects to a server, shows the map's
-cluster icons (click one to add it as a key posture), can use the current frame of the
+A panel in the 3D view's sidebar (N, tab "motionmap") connects to a server, shows the icons
+of the map's overview clusters (click one to add it as a key posture), can use the current frame of the
 selected armature as a key (an armature this add-on imported: it knows which take and frame
 it shows), lists the ranked results and imports a chosen segment as an action through
 Blender's BVH importer.
@@ -94,6 +94,14 @@ class MotionMapSettings(bpy.types.PropertyGroup):
     result_index: IntProperty(name="Result", default=0)
 
 
+def _overview_icons(m) -> list[tuple[int, int]]:
+    """(cluster, icon node) of the map's overview level (a dozen or so regions, icons on
+    nodes that frames map to), or of the paper's clusters from a server without levels."""
+    if m.levels:
+        return list(enumerate(m.levels[0].icons))
+    return [(c.label, c.icon_node) for c in m.clusters]
+
+
 def _report_error(op, settings, e) -> set:
     settings.message = str(e)
     op.report({"ERROR"}, str(e))
@@ -101,7 +109,7 @@ def _report_error(op, settings, e) -> set:
 
 
 class MOTIONMAP_OT_connect(bpy.types.Operator):
-    """Connect to the server and load the map's cluster icons"""
+    """Connect to the server and load the icons of the map's overview clusters"""
 
     bl_idname = "motionmap.connect"
     bl_label = "Connect"
@@ -123,9 +131,9 @@ class MOTIONMAP_OT_connect(bpy.types.Operator):
                     _previews = bpy.utils.previews.new()
                 except Exception:  # background mode without previews
                     _previews = None
-            for cluster in m.clusters:
-                png = c.icon(cluster.icon_node, size=self.size, generation=m.generation)
-                name = f"{ICON_PREFIX}{cluster.icon_node}"
+            for label, node in _overview_icons(m):
+                png = c.icon(node, size=self.size, generation=m.generation)
+                name = f"{ICON_PREFIX}{node}"
                 path = os.path.join(folder, f"{name}.png")
                 with open(path, "wb") as f:
                     f.write(png)
@@ -138,7 +146,7 @@ class MOTIONMAP_OT_connect(bpy.types.Operator):
                 if _previews is not None and name not in _previews:
                     _previews.load(name, path, "IMAGE")
                 icon = s.icons.add()
-                icon.node, icon.label, icon.image = cluster.icon_node, cluster.label, name
+                icon.node, icon.label, icon.image = node, label, name
         except Exception as e:
             s.connected = False
             return _report_error(self, s, e)

@@ -50,6 +50,13 @@ def test_connect_search_import(daemon, addon):
         image = bpy.data.images[icon.image]
         assert image.size[0] > 0 and image.packed_file is not None
 
+    # The panel shows the overview level's icons (nodes frames map to), not the paper's
+    # finest clusters (whose icons can be nodes no frame maps to).
+    with motionmap.Client(daemon.target) as c:
+        overview = c.map().levels[0]
+    assert [icon.node for icon in s.icons] == overview.icons
+    assert [icon.label for icon in s.icons] == list(range(overview.clusters))
+
     first = s.icons[0].node
     assert bpy.ops.motionmap.add_key(node=first) == {"FINISHED"}
     assert s.keys == str(first)

@@ -143,6 +143,16 @@ class Cluster:
 
 
 @dataclass(frozen=True)
+class Level:
+    """One level of clusters: ``labels`` gives every node's cluster, ``icons`` every
+    cluster's icon node (inside it)."""
+
+    clusters: int
+    labels: list[int]
+    icons: list[int]
+
+
+@dataclass(frozen=True)
 class MapInfo:
     generation: int
     grid: Grid
@@ -155,6 +165,9 @@ class MapInfo:
     samples: int
     neighbour_distance: float
     t_step: float
+    #: Cluster levels, ``levels[0]`` the overview (about a dozen regions), the last the
+    #: paper's clustering (``labels``, ``clusters``).
+    levels: list[Level]
 
 
 @dataclass(frozen=True)
@@ -439,6 +452,7 @@ class Client:
             samples=m.samples,
             neighbour_distance=m.neighbour_distance,
             t_step=m.t_step,
+            levels=[Level(v.clusters, list(v.labels), list(v.icons)) for v in m.levels],
         )
 
     def icon(self, node: int, view: str = "front", size: int = 128, generation: int = 0) -> bytes:

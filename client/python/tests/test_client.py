@@ -29,6 +29,27 @@ def test_status_has_the_cli_json_fields(client):
         assert key in d, key
 
 
+def test_map_levels_go_from_the_overview_to_the_papers_clusters(client):
+    m = client.map()
+    nodes = m.grid.nx * m.grid.ny
+    assert len(m.levels) >= 2
+    overview, finest = m.levels[0], m.levels[-1]
+    # The demo's map has far more paper clusters than an overview shows.
+    assert 8 <= overview.clusters <= 24 < finest.clusters
+    assert finest.labels == m.labels and finest.clusters == len(m.clusters)
+    for level in m.levels:
+        assert len(level.labels) == nodes and len(level.icons) == level.clusters
+        assert set(level.labels) == set(range(level.clusters))
+        # Every icon lies inside its own cluster.
+        assert [level.labels[icon] for icon in level.icons] == list(range(level.clusters))
+    # The overview's icons are postures the archive holds: a key on one finds segments.
+    for icon in overview.icons:
+        assert m.frame_counts[icon] > 0, icon
+    hits = client.search([overview.icons[0]], limit=5)
+    assert hits.total >= 1 and hits.segments
+    assert "levels" in motionmap.as_dict(m)
+
+
 def test_files_are_paged_and_filtered(client):
     files = client.files()
     assert len(files) == 24

@@ -294,15 +294,15 @@ fn key_queries(takes: &[&Take], b: &Built, keys: usize, t_steps: f32) -> Vec<Vec
 
 /// Clip query figures of every take (its 30–70 % span).
 fn clip_queries(takes: &[&Take], b: &Built, params: &LikeParams) -> Vec<Q> {
-    let unit = b.map.median_neighbour_distance();
+    let t_step = index::t_step(&b.map);
     (0..takes.len())
         .into_par_iter()
         .map(|q| {
             let bmus = &b.bmus[q];
             let n = bmus.len();
             let (start, end) = ((n * 3 / 10) as u32, (n * 7 / 10) as u32);
-            let plan = similar::plan(&b.map, &bmus[start as usize..=end as usize], params)
-                .expect("clip plan");
+            let clip_nodes = &bmus[start as usize..=end as usize];
+            let plan = similar::plan(&b.map, t_step, clip_nodes, params).expect("clip plan");
             let found = similar::candidates(
                 &b.index,
                 &b.map,
@@ -320,7 +320,7 @@ fn clip_queries(takes: &[&Take], b: &Built, params: &LikeParams) -> Vec<Q> {
             similar::rerank(
                 &clip,
                 pose::DIM,
-                unit,
+                b.unit,
                 &mut best,
                 Order::Rank,
                 usize::MAX,

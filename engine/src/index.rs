@@ -464,19 +464,30 @@ pub fn run(index: &Index, plan: &Plan) -> Result<SearchResult, SearchError> {
     // For non-overlapping runs the (file, end) order already is the (file, start, end) order
     // (ends are distinct and the end mapping is monotone), which this sort only verifies.
     segments.sort_unstable();
-    let mut files = 0;
-    let mut last_file = None;
-    for s in &segments {
-        if last_file != Some(s.file) {
-            files += 1;
-            last_file = Some(s.file);
-        }
-    }
     Ok(SearchResult {
+        files: distinct_files(&segments),
         segments,
-        files,
         expanded,
     })
+}
+
+/// Distinct files of segments grouped by file (as every search returns them).
+pub fn distinct_files(segments: &[Segment]) -> usize {
+    segments.chunk_by(|a, b| a.file == b.file).count()
+}
+
+/// Keeps the segments of the files `allow` passes, asking once per file (segments come
+/// grouped by file).
+pub fn retain_files(segments: &mut Vec<Segment>, allow: impl Fn(FileId) -> bool) {
+    let mut last: Option<(FileId, bool)> = None;
+    segments.retain(|seg| match last {
+        Some((f, keep)) if f == seg.file => keep,
+        _ => {
+            let keep = allow(seg.file);
+            last = Some((seg.file, keep));
+            keep
+        }
+    });
 }
 
 /// `(file, end)` as one integer with the same order.
@@ -595,6 +606,26 @@ mod tests {
 
     fn query(keys: &[u32], threshold: f32) -> Query {
         Query::new(keys.to_vec(), threshold, None).unwrap()
+    }
+
+    #[test]
+    fn files_are_counted_and_filtered_once_per_file() {
+        let seg = |file, start| Segment {
+            file,
+            start,
+            end: start + 1,
+        };
+        let mut segments = vec![seg(1, 0), seg(1, 5), seg(2, 0), seg(3, 0), seg(3, 4)];
+        assert_eq!(distinct_files(&segments), 3);
+        let asked = std::cell::RefCell::new(Vec::new());
+        retain_files(&mut segments, |f| {
+            asked.borrow_mut().push(f);
+            f != 2
+        });
+        assert_eq!(asked.into_inner(), vec![1, 2, 3]);
+        assert_eq!(segments, vec![seg(1, 0), seg(1, 5), seg(3, 0), seg(3, 4)]);
+        assert_eq!(distinct_files(&segments), 2);
+        assert_eq!(distinct_files(&[]), 0);
     }
 
     #[test]

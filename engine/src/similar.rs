@@ -10,7 +10,7 @@
 //! [`DTW_BAND`] frames, and the mean Euclidean distance along the best path taken, in units of
 //! the map's median neighbour distance d̃ (lower is closer, as every score).
 
-use crate::index::{self, FileId, Index, Plan, Query, SearchError, Segment};
+use crate::index::{self, FileId, Index, Plan, Query, SearchError};
 use crate::map::Map;
 use crate::rank::{self, Order, Scored, Scorer, Track};
 
@@ -167,11 +167,16 @@ pub struct Candidates {
 }
 
 /// The key search of a clip whose frames map to `clip_nodes`: keys from [`clip_keys`],
-/// T = `params.t_steps` × [`index::t_step`].
-pub fn plan(map: &Map, clip_nodes: &[u32], params: &LikeParams) -> Result<Plan, SearchError> {
+/// T = `params.t_steps` × `t_step` (the map's [`index::t_step`], which a caller keeps per
+/// map: it costs thousands of model-vector distances).
+pub fn plan(
+    map: &Map,
+    t_step: f32,
+    clip_nodes: &[u32],
+    params: &LikeParams,
+) -> Result<Plan, SearchError> {
     let keys = clip_keys(clip_nodes, params.keys.max(1));
-    let t = index::t_step(map) * params.t_steps;
-    Plan::new(map, Query::new(keys, t, None)?)
+    Plan::new(map, Query::new(keys, t_step * params.t_steps, None)?)
 }
 
 /// The candidates of a clip's [`plan`]: the paper's search, only files `allow` passes (asked
@@ -187,27 +192,9 @@ pub fn candidates<'a>(
     track_of: impl Fn(FileId) -> Option<Track<'a>>,
 ) -> Result<Candidates, SearchError> {
     let r = index::run(idx, plan)?;
-    let mut last: Option<(FileId, bool)> = None;
-    let segments: Vec<Segment> = r
-        .segments
-        .into_iter()
-        .filter(|seg| match last {
-            Some((f, keep)) if f == seg.file => keep,
-            _ => {
-                let keep = allow(seg.file);
-                last = Some((seg.file, keep));
-                keep
-            }
-        })
-        .collect();
-    let mut files = 0;
-    let mut prev = None;
-    for seg in &segments {
-        if prev != Some(seg.file) {
-            files += 1;
-            prev = Some(seg.file);
-        }
-    }
+    let mut segments = r.segments;
+    index::retain_files(&mut segments, allow);
+    let files = index::distinct_files(&segments);
     let scorer = Scorer::new(map, unit, plan.query().keys());
     let mut best = scorer.score_all(&segments, track_of);
     rank::best(&mut best, Order::Rank, keep);
@@ -269,6 +256,7 @@ pub fn rerank_sequences(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::index::Segment;
 
     #[test]
     fn keys_from_evenly_spaced_frames() {

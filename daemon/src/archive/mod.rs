@@ -410,7 +410,7 @@ impl Archive {
             levels: g.levels.clone(),
             frame_counts: g.frame_counts(),
             neighbour_distance,
-            t_step: index::t_step(g.map()),
+            t_step: g.t_step,
         })
     }
 

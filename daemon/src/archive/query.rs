@@ -145,7 +145,7 @@ impl Archive {
         let (generation, plan, work) = {
             let s = self.serving();
             let (g, nodes) = s.nodes_of(&like.clip.file, like.generation)?;
-            let plan = similar::plan(g.map(), clip_nodes(nodes, &like.clip)?, &params)?;
+            let plan = similar::plan(g.map(), g.t_step, clip_nodes(nodes, &like.clip)?, &params)?;
             let work = plan.work(&g.index);
             (g.id(), plan, work)
         };
@@ -172,7 +172,7 @@ impl Archive {
             let plan = if g.id() == planned_on {
                 plan
             } else {
-                replanned = similar::plan(g.map(), clip_nodes(nodes, clip)?, params)?;
+                replanned = similar::plan(g.map(), g.t_step, clip_nodes(nodes, clip)?, params)?;
                 &replanned
             };
             let found = similar::candidates(
@@ -192,13 +192,7 @@ impl Archive {
                     s.paths.get(&f).map(|p| (f, p.clone()))
                 })
                 .collect();
-            (
-                g.id(),
-                found,
-                own,
-                paths,
-                g.map().median_neighbour_distance(),
-            )
+            (g.id(), found, own, paths, g.unit)
         };
         // Outside the lock: read the vectors (one transaction), resampling each candidate
         // (and the clip) as its take goes by, then warp.
@@ -272,28 +266,20 @@ fn clip_nodes<'a>(nodes: &'a [u32], clip: &Export) -> Result<&'a [u32]> {
         })
 }
 
-/// The segments of takes `filter` allows (segments come grouped by file: one match per file).
-fn narrow(segments: Vec<Segment>, filter: &FileFilter, s: &Serving) -> Vec<Segment> {
-    if filter.is_all() {
-        return segments;
+/// The segments of takes `filter` allows.
+fn narrow(mut segments: Vec<Segment>, filter: &FileFilter, s: &Serving) -> Vec<Segment> {
+    if !filter.is_all() {
+        index::retain_files(&mut segments, |f| {
+            s.paths.get(&f).is_some_and(|p| filter.allows(p))
+        });
     }
-    let mut last: Option<(FileId, bool)> = None;
-    let mut segments = segments;
-    segments.retain(|seg| match last {
-        Some((f, keep)) if f == seg.file => keep,
-        _ => {
-            let keep = s.paths.get(&seg.file).is_some_and(|p| filter.allows(p));
-            last = Some((seg.file, keep));
-            keep
-        }
-    });
     segments
 }
 
-/// Distinct files of two lists of segments, each sorted by file.
+/// Distinct files of two lists of segments, each grouped by file.
 fn distinct_files(segments: &[Segment], more: &[Segment]) -> usize {
     if more.is_empty() {
-        return segments.chunk_by(|a, b| a.file == b.file).count();
+        return index::distinct_files(segments);
     }
     let mut files: Vec<FileId> = segments.iter().chain(more).map(|s| s.file).collect();
     files.sort_unstable();

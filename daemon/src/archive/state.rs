@@ -5,7 +5,7 @@
 use crate::error::{Error, Result};
 use crate::store::{FileRecord, FileState, GenerationRecord};
 use motionmap_engine::bmu::BmuSearcher;
-use motionmap_engine::index::Index;
+use motionmap_engine::index::{self, Index};
 use motionmap_engine::levels::{self, Level};
 use motionmap_engine::map::Map;
 use motionmap_engine::rank::{self, Track};
@@ -30,6 +30,8 @@ pub struct Generation {
     paths: HashMap<u32, Arc<[f32]>>,
     /// The map's unit of scores ([`rank::unit`]).
     pub unit: f32,
+    /// The map's step of T ([`index::t_step`]).
+    pub t_step: f32,
 }
 
 impl Generation {
@@ -46,6 +48,7 @@ impl Generation {
             searcher: Arc::new(BmuSearcher::new(&record.map)),
             levels: Arc::new(levels::levels(&record.map, &record.clustering, &frames)),
             unit: rank::unit(&record.map),
+            t_step: index::t_step(&record.map),
             record: Arc::new(record),
             index,
             bmus,

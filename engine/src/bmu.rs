@@ -19,12 +19,13 @@ use crate::map::Map;
 /// Nodes per block of the blocked layout (a multiple of every vector width in use).
 pub(crate) const LANES: usize = 32;
 
-/// Frames scored together by [`BmuSearcher::bmus`] (a register tile is `TILE × LANES`):
-/// 16 accumulators of the widest vector unit.
+/// Frames scored together by [`BmuSearcher::bmus`]. AVX-512: a register tile of
+/// `TILE × LANES` = 16 zmm accumulators. Elsewhere 6 frames × half a block at a time = 12 ymm
+/// accumulators (measured on a Zen 3 with AVX2: 6 beat 3, 4 and 12 frames by 25–55 %).
 #[cfg(target_feature = "avx512f")]
 const TILE: usize = 8;
 #[cfg(not(target_feature = "avx512f"))]
-const TILE: usize = 4;
+const TILE: usize = 6;
 
 /// Blocks scored together for a single frame (8 independent accumulator chains). The
 /// portable version stays at 2: with more, LLVM vectorises across blocks with gathers.
@@ -393,8 +394,26 @@ pub(crate) mod simd {
     use super::LANES;
     use std::arch::x86_64::*;
 
-    /// The register tile of [`Blocked::dots`] with AVX2 + FMA: `F × NB × LANES / 8` ymm
-    /// accumulators. Same operations in the same order as [`super::dots_portable`] with FMA.
+    /// Accumulators the AVX2 tile keeps in registers: 16 ymm registers hold these, the
+    /// columns of one pass and a broadcast frame component.
+    #[cfg(not(target_feature = "avx512f"))]
+    const AVX2_ACCS: usize = 12;
+
+    /// Vectors of a block scored per pass over the dimensions by [`dots_avx2`]: the whole
+    /// block when its accumulators fit in [`AVX2_ACCS`], else the widest divisor that fits.
+    #[cfg(not(target_feature = "avx512f"))]
+    const fn avx2_pass(frames: usize, blocks: usize) -> usize {
+        let mut p = LANES / 8;
+        while p > 1 && (frames * blocks * p > AVX2_ACCS || (LANES / 8) % p != 0) {
+            p -= 1;
+        }
+        p
+    }
+
+    /// The register tile of [`Blocked::dots`] with AVX2 + FMA: `F × NB × P` ymm accumulators,
+    /// in `LANES / 8 / P` passes over the dimensions, so that a wide tile of frames does not
+    /// spill (16 ymm registers against AVX-512's 32). Same operations in the same order as
+    /// [`super::dots_portable`] with FMA: one chain over d per node and frame.
     #[cfg(not(target_feature = "avx512f"))]
     #[target_feature(enable = "avx2,fma")]
     #[inline(never)]
@@ -405,34 +424,43 @@ pub(crate) mod simd {
         out: &mut [[[f32; LANES]; NB]; F],
     ) {
         const V: usize = LANES / 8;
+        let pass = const { avx2_pass(F, NB) };
         let stride = dim * LANES;
         assert!(blk.len() >= NB * stride && xt.len() >= dim * F);
-        let mut acc = [[[_mm256_setzero_ps(); V]; NB]; F];
-        for d in 0..dim {
-            for j in 0..NB {
-                // SAFETY: j * stride + d * LANES + LANES <= NB * stride <= blk.len() (asserted).
-                let mut cols = [_mm256_setzero_ps(); V];
-                for (v, c) in cols.iter_mut().enumerate() {
-                    // SAFETY: as above.
-                    *c = unsafe {
-                        _mm256_loadu_ps(blk.as_ptr().add(j * stride + d * LANES + 8 * v))
-                    };
-                }
-                for f in 0..F {
-                    let xv = _mm256_set1_ps(xt[d * F + f]);
-                    for v in 0..V {
-                        acc[f][j][v] = _mm256_fmadd_ps(xv, cols[v], acc[f][j][v]);
+        let mut v0 = 0;
+        while v0 < V {
+            // Only `pass` of the V entries are used: the rest are optimised away.
+            let mut acc = [[[_mm256_setzero_ps(); V]; NB]; F];
+            for d in 0..dim {
+                let xs: &[f32; F] = xt[d * F..d * F + F].try_into().unwrap();
+                for j in 0..NB {
+                    let mut cols = [_mm256_setzero_ps(); V];
+                    for v in 0..pass {
+                        // SAFETY: j * stride + d * LANES + 8 * (v0 + v) + 8 <= NB * stride
+                        // <= blk.len() (asserted), as v0 + v < V = LANES / 8.
+                        cols[v] = unsafe {
+                            _mm256_loadu_ps(blk.as_ptr().add(j * stride + d * LANES + 8 * (v0 + v)))
+                        };
+                    }
+                    for f in 0..F {
+                        let xv = _mm256_set1_ps(xs[f]);
+                        for v in 0..pass {
+                            acc[f][j][v] = _mm256_fmadd_ps(xv, cols[v], acc[f][j][v]);
+                        }
                     }
                 }
             }
-        }
-        for f in 0..F {
-            for j in 0..NB {
-                for v in 0..V {
-                    // SAFETY: out[f][j] has LANES = 8 * V floats.
-                    unsafe { _mm256_storeu_ps(out[f][j].as_mut_ptr().add(8 * v), acc[f][j][v]) };
+            for f in 0..F {
+                for j in 0..NB {
+                    for v in 0..pass {
+                        // SAFETY: out[f][j] has LANES = 8 * V floats and v0 + v < V.
+                        unsafe {
+                            _mm256_storeu_ps(out[f][j].as_mut_ptr().add(8 * (v0 + v)), acc[f][j][v])
+                        };
+                    }
                 }
             }
+            v0 += pass;
         }
     }
 

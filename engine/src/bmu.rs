@@ -404,7 +404,7 @@ pub(crate) mod simd {
     #[cfg(not(target_feature = "avx512f"))]
     const fn avx2_pass(frames: usize, blocks: usize) -> usize {
         let mut p = LANES / 8;
-        while p > 1 && (frames * blocks * p > AVX2_ACCS || (LANES / 8) % p != 0) {
+        while p > 1 && (frames * blocks * p > AVX2_ACCS || !(LANES / 8).is_multiple_of(p)) {
             p -= 1;
         }
         p
@@ -461,6 +461,106 @@ pub(crate) mod simd {
                 }
             }
             v0 += pass;
+        }
+    }
+
+    /// One online-SOM update of a block with AVX2 + FMA: m += h·(x − m) per node (h = 0
+    /// leaves a node bit-for-bit unchanged). Same operations as the portable version in
+    /// `som/online.rs`.
+    #[cfg(not(target_feature = "avx512f"))]
+    #[target_feature(enable = "avx2,fma")]
+    pub(crate) fn update_block_avx2(block: &mut [f32], h: &[f32; LANES], x: &[f32]) {
+        const V: usize = LANES / 8;
+        assert!(block.len() >= x.len() * LANES);
+        let mut hv = [_mm256_setzero_ps(); V];
+        for (v, hv) in hv.iter_mut().enumerate() {
+            // SAFETY: h has LANES = 8 * V floats.
+            *hv = unsafe { _mm256_loadu_ps(h.as_ptr().add(8 * v)) };
+        }
+        let base = block.as_mut_ptr();
+        for (d, &xd) in x.iter().enumerate() {
+            let xv = _mm256_set1_ps(xd);
+            for (v, &hv) in hv.iter().enumerate() {
+                // SAFETY: d * LANES + 8 * v + 8 <= x.len() * LANES <= block.len() (asserted).
+                unsafe {
+                    let p = base.add(d * LANES + 8 * v);
+                    let m = _mm256_loadu_ps(p);
+                    _mm256_storeu_ps(p, _mm256_fmadd_ps(hv, _mm256_sub_ps(xv, m), m));
+                }
+            }
+        }
+    }
+
+    /// [`update_block_avx2`] that also writes to `out` the dot products of the next sample
+    /// `xn` with the updated vectors, in four partial sums over d mod 4 added as
+    /// (s0 + s1) + (s2 + s3): the same operations as the portable version in
+    /// `som/online.rs`. Half a block (16 nodes, one cache line per dimension) at a time, so
+    /// that the 4 × 2 accumulators, the factors and the broadcasts fit in 16 ymm registers.
+    #[cfg(not(target_feature = "avx512f"))]
+    #[target_feature(enable = "avx2,fma")]
+    pub(crate) fn update_dots_avx2(
+        block: &mut [f32],
+        h: &[f32; LANES],
+        x: &[f32],
+        xn: &[f32],
+        out: &mut [f32; LANES],
+    ) {
+        const HALF: usize = LANES / 16;
+        let dim = x.len();
+        assert!(block.len() >= dim * LANES && xn.len() == dim);
+        let base = block.as_mut_ptr();
+        for half in 0..2 {
+            let off = half * LANES / 2;
+            let mut hv = [_mm256_setzero_ps(); HALF];
+            for (v, hv) in hv.iter_mut().enumerate() {
+                // SAFETY: off + 8 * v + 8 <= LANES = h.len().
+                *hv = unsafe { _mm256_loadu_ps(h.as_ptr().add(off + 8 * v)) };
+            }
+            let mut acc = [[_mm256_setzero_ps(); HALF]; 4];
+            // A macro, not a closure, as in `update_dots_avx512`.
+            macro_rules! step {
+                ($d:expr, $r:expr) => {{
+                    let d = $d;
+                    // SAFETY: d < dim = x.len() = xn.len() (asserted); unchecked, as the
+                    // bounds checks cost 10 % of this loop.
+                    let (xv, nv) = unsafe {
+                        (
+                            _mm256_set1_ps(*x.get_unchecked(d)),
+                            _mm256_set1_ps(*xn.get_unchecked(d)),
+                        )
+                    };
+                    for v in 0..HALF {
+                        // SAFETY: d * LANES + off + 8 * v + 8 <= dim * LANES <= block.len().
+                        unsafe {
+                            let p = base.add(d * LANES + off + 8 * v);
+                            let m = _mm256_loadu_ps(p);
+                            let m = _mm256_fmadd_ps(hv[v], _mm256_sub_ps(xv, m), m);
+                            _mm256_storeu_ps(p, m);
+                            acc[$r][v] = _mm256_fmadd_ps(nv, m, acc[$r][v]);
+                        }
+                    }
+                }};
+            }
+            let mut d = 0;
+            while d + 4 <= dim {
+                step!(d, 0);
+                step!(d + 1, 1);
+                step!(d + 2, 2);
+                step!(d + 3, 3);
+                d += 4;
+            }
+            while d < dim {
+                step!(d, 0);
+                d += 1;
+            }
+            for v in 0..HALF {
+                let sum = _mm256_add_ps(
+                    _mm256_add_ps(acc[0][v], acc[1][v]),
+                    _mm256_add_ps(acc[2][v], acc[3][v]),
+                );
+                // SAFETY: off + 8 * v + 8 <= LANES = out.len().
+                unsafe { _mm256_storeu_ps(out.as_mut_ptr().add(off + 8 * v), sum) };
+            }
         }
     }
 

@@ -1,6 +1,6 @@
 //! The paper's online SOM: every epoch visits all samples in a seeded shuffled order, finds
 //! each one's best node and moves the nodes around it. Each update reads and writes most of
-//! the map (the paper's σ is wide), so the map's node blocks are split into two [`Part`]s
+//! the map (the paper's σ is wide), so the map's node blocks are dealt to two [`Part`]s
 //! trained by two threads in lockstep: each updates its nodes and scores the next sample on
 //! them, then the two parts' best nodes are exchanged (one barrier per sample). Every node
 //! sees the same operations in the same order as with one thread, so the result is
@@ -57,7 +57,10 @@ impl Epoch {
     }
 }
 
-/// A contiguous run of whole node blocks of the map, trained by one thread.
+/// Every `stride`-th node block of the map from block `me`, trained by one thread. Blocks
+/// are dealt out in turn rather than in halves, so that each thread holds about half of the
+/// blocks near any best node: a narrow neighbourhood is then split between the threads
+/// instead of falling to one of them while the other waits.
 struct Part<'a> {
     xs: &'a [f32],
     /// ‖x‖² of every sample.
@@ -65,11 +68,15 @@ struct Part<'a> {
     nx: usize,
     ny: usize,
     cutoff: f32,
+    /// The part's blocks in order (local block `i` is the map's block `i·stride + me`).
     bl: Blocked,
-    /// Global id of the part's first node (a multiple of [`LANES`]).
-    first: usize,
-    /// Update factors of the current sample per node of the part; zero between samples.
+    me: usize,
+    stride: usize,
+    /// Update factors of the current sample per node of the whole map (padded to whole
+    /// blocks); zero between samples.
     h: Vec<f32>,
+    /// g(|i − column of the best node|) for every column i of the map (scratch).
+    g_col: Vec<f32>,
     /// x·m of the current sample with every node of the part.
     dots: Vec<f32>,
     dots_next: Vec<f32>,
@@ -82,10 +89,16 @@ impl<'a> Part<'a> {
         cfg: &TrainConfig,
         cutoff: f32,
         nodes: &[f32],
-        first: usize,
+        (me, stride): (usize, usize),
     ) -> Part<'a> {
         let dim = xs.len() / xx.len().max(1);
-        let bl = Blocked::from_node_major(nodes, dim, &vec![0f32; dim]);
+        let n_map = cfg.nx * cfg.ny;
+        let mut own = Vec::new();
+        for b in (me..n_map.div_ceil(LANES)).step_by(stride) {
+            own.extend_from_slice(&nodes[b * LANES * dim..((b + 1) * LANES).min(n_map) * dim]);
+        }
+        // Only the map's last block can be partial, and it is its part's last block.
+        let bl = Blocked::from_node_major(&own, dim, &vec![0f32; dim]);
         let padded = bl.n_blocks * LANES;
         Part {
             xs,
@@ -94,8 +107,10 @@ impl<'a> Part<'a> {
             ny: cfg.ny,
             cutoff,
             bl,
-            first,
-            h: vec![0f32; padded],
+            me,
+            stride,
+            h: vec![0f32; n_map.div_ceil(LANES) * LANES],
+            g_col: vec![0f32; cfg.nx],
             dots: vec![0f32; padded],
             dots_next: vec![0f32; padded],
         }
@@ -106,9 +121,21 @@ impl<'a> Part<'a> {
         &self.xs[s as usize * dim..(s as usize + 1) * dim]
     }
 
+    /// The map's id of the part's node `i`.
+    fn global(&self, i: usize) -> usize {
+        ((i / LANES) * self.stride + self.me) * LANES + i % LANES
+    }
+
+    /// The first of the part's blocks that is the map's block `b` or after it.
+    fn local_block(&self, b: usize) -> usize {
+        b.saturating_sub(self.me)
+            .div_ceil(self.stride)
+            .min(self.bl.n_blocks)
+    }
+
     fn best(&self, dots: &[f32]) -> Best {
         let (score, id) = self.bl.best_from_dots(dots);
-        (score, id.map(|i| i + self.first as u32))
+        (score, id.map(|i| self.global(i as usize) as u32))
     }
 
     /// The first sample of an epoch: its dot products with every node of the part, and the
@@ -125,22 +152,33 @@ impl<'a> Part<'a> {
     fn step(&mut self, s: u32, next: Option<u32>, bmu: usize, e: &Epoch) -> Best {
         let x = self.sample(s);
         let xn = next.map(|n| self.sample(n));
-        let (nx, n_part) = (self.nx, self.bl.n_nodes);
+        let nx = self.nx;
         let (p, q) = (bmu % nx, bmu / nx);
         let (j_lo, j_hi) = (q.saturating_sub(e.reach), (q + e.reach + 1).min(self.ny));
-        let local = |node: usize| node.clamp(self.first, self.first + n_part) - self.first;
-        let (lo, hi) = (local(j_lo * nx), local(j_hi * nx));
-        for (k, h) in self.h[lo..hi].iter_mut().enumerate() {
-            let node = self.first + lo + k;
-            let v = e.a * e.g[(node / nx).abs_diff(q)] * e.g[(node % nx).abs_diff(p)];
-            *h = if v >= self.cutoff { v } else { 0.0 };
+        // The map's nodes in reach, and the part's blocks holding them.
+        let (lo, hi) = (j_lo * nx, j_hi * nx);
+        let (b_lo, b_hi) = (
+            self.local_block(lo / LANES),
+            self.local_block(hi.div_ceil(LANES)),
+        );
+        // h = α·g(row distance)·g(column distance) over the rows in reach of the whole map
+        // (a few hundred products, row by row: cheaper than finding each node's row).
+        for (i, g) in self.g_col.iter_mut().enumerate() {
+            *g = e.g[i.abs_diff(p)];
         }
-        let (b_lo, b_hi) = (lo / LANES, hi.div_ceil(LANES));
+        for (j, row) in (j_lo..j_hi).zip(self.h[lo..hi].chunks_exact_mut(nx)) {
+            let g_row = e.a * e.g[j.abs_diff(q)];
+            for (h, &g) in row.iter_mut().zip(&self.g_col) {
+                let v = g_row * g;
+                *h = if v >= self.cutoff { v } else { 0.0 };
+            }
+        }
         if let Some(xn) = xn {
             self.bl.dots_range(xn, 0, b_lo, &mut self.dots_next);
         }
         for b in b_lo..b_hi {
-            let hb: &[f32; LANES] = self.h[b * LANES..(b + 1) * LANES].try_into().unwrap();
+            let g = self.global(b * LANES);
+            let hb: &[f32; LANES] = self.h[g..g + LANES].try_into().unwrap();
             if hb.iter().any(|&v| v > 0.0) {
                 update_norms(&mut self.bl, b, hb, &self.dots, self.xx[s as usize]);
                 match xn {
@@ -311,13 +349,12 @@ pub(super) fn train_online(
     let n_blocks = (cfg.nx * cfg.ny).div_ceil(LANES);
     let two = rayon::current_num_threads() >= 2 && n_blocks >= SPLIT_MIN_BLOCKS;
     let mut parts: Vec<Part> = if two {
-        let split = n_blocks / 2 * LANES;
         vec![
-            Part::new(xs, &xx, cfg, cutoff, &init[..split * dim], 0),
-            Part::new(xs, &xx, cfg, cutoff, &init[split * dim..], split),
+            Part::new(xs, &xx, cfg, cutoff, init, (0, 2)),
+            Part::new(xs, &xx, cfg, cutoff, init, (1, 2)),
         ]
     } else {
-        vec![Part::new(xs, &xx, cfg, cutoff, init, 0)]
+        vec![Part::new(xs, &xx, cfg, cutoff, init, (0, 1))]
     };
     let mut done = |t: usize| progress(t + 1, cfg.epochs);
     if let [part] = parts.as_mut_slice() {
@@ -328,7 +365,7 @@ pub(super) fn train_online(
         std::thread::scope(|scope| -> Result<(), SomError> {
             let helper = scope.spawn(|| {
                 let side = Side::new(&exchange, 1);
-                // The map's second part; its best node loses ties (higher ids).
+                // The map's odd blocks; `better` breaks ties by the map's node ids.
                 let mut combine =
                     |b: Best| side.swap(encode(b)).map_or(b, |v| better(decode(v), b));
                 // The epoch's last exchange carries whether the first thread goes on.
@@ -347,9 +384,14 @@ pub(super) fn train_online(
             result.and(other)
         })?;
     }
-    let mut nodes = Vec::with_capacity(cfg.nx * cfg.ny * dim);
+    let n_map = cfg.nx * cfg.ny;
+    let mut nodes = vec![0f32; n_map * dim];
     for part in &parts {
-        nodes.extend(part.bl.to_node_major(mean));
+        let own = part.bl.to_node_major(mean);
+        for (i, v) in own.chunks_exact(dim).enumerate() {
+            let n = part.global(i);
+            nodes[n * dim..(n + 1) * dim].copy_from_slice(v);
+        }
     }
     Ok(nodes)
 }
@@ -364,7 +406,30 @@ fn update_block(bl: &mut Blocked, b: usize, h: &[f32; LANES], x: &[f32]) {
     unsafe {
         crate::bmu::simd::update_block_avx512(block, h, x)
     };
-    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
+    #[cfg(all(
+        target_arch = "x86_64",
+        not(target_feature = "avx512f"),
+        target_feature = "avx2",
+        target_feature = "fma"
+    ))]
+    // SAFETY: this build targets avx2 + fma (the cfg above).
+    unsafe {
+        crate::bmu::simd::update_block_avx2(block, h, x)
+    };
+    #[cfg(not(all(
+        target_arch = "x86_64",
+        any(
+            target_feature = "avx512f",
+            all(target_feature = "avx2", target_feature = "fma")
+        )
+    )))]
+    update_block_portable(block, h, x);
+}
+
+/// [`update_block`] on one block's data, portable version (the reference the SIMD
+/// kernels match bit for bit).
+#[cfg_attr(target_arch = "x86_64", allow(dead_code))]
+fn update_block_portable(block: &mut [f32], h: &[f32; LANES], x: &[f32]) {
     for (col, &xd) in block.chunks_exact_mut(LANES).zip(x) {
         let col: &mut [f32; LANES] = col.try_into().unwrap();
         for k in 0..LANES {
@@ -391,22 +456,49 @@ fn update_dots(
     unsafe {
         crate::bmu::simd::update_dots_avx512(block, h, x, xn, out)
     };
-    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
-    {
-        use crate::bmu::fmadd;
-        let mut acc = [[0f32; LANES]; 4];
-        let full = x.len() / 4 * 4;
-        for (d, col) in block.chunks_exact_mut(LANES).enumerate() {
-            let r = if d < full { d % 4 } else { 0 };
-            let col: &mut [f32; LANES] = col.try_into().unwrap();
-            for k in 0..LANES {
-                let m = fmadd(h[k], x[d] - col[k], col[k]);
-                col[k] = m;
-                acc[r][k] = fmadd(xn[d], m, acc[r][k]);
-            }
+    #[cfg(all(
+        target_arch = "x86_64",
+        not(target_feature = "avx512f"),
+        target_feature = "avx2",
+        target_feature = "fma"
+    ))]
+    // SAFETY: this build targets avx2 + fma (the cfg above).
+    unsafe {
+        crate::bmu::simd::update_dots_avx2(block, h, x, xn, out)
+    };
+    #[cfg(not(all(
+        target_arch = "x86_64",
+        any(
+            target_feature = "avx512f",
+            all(target_feature = "avx2", target_feature = "fma")
+        )
+    )))]
+    update_dots_portable(block, h, x, xn, out);
+}
+
+/// [`update_dots`] on one block's data, portable version (the reference the SIMD kernels
+/// match bit for bit).
+#[cfg_attr(target_arch = "x86_64", allow(dead_code))]
+fn update_dots_portable(
+    block: &mut [f32],
+    h: &[f32; LANES],
+    x: &[f32],
+    xn: &[f32],
+    out: &mut [f32; LANES],
+) {
+    use crate::bmu::fmadd;
+    let mut acc = [[0f32; LANES]; 4];
+    let full = x.len() / 4 * 4;
+    for (d, col) in block.chunks_exact_mut(LANES).enumerate() {
+        let r = if d < full { d % 4 } else { 0 };
+        let col: &mut [f32; LANES] = col.try_into().unwrap();
+        for k in 0..LANES {
+            let m = fmadd(h[k], x[d] - col[k], col[k]);
+            col[k] = m;
+            acc[r][k] = fmadd(xn[d], m, acc[r][k]);
         }
-        *out = std::array::from_fn(|k| (acc[0][k] + acc[1][k]) + (acc[2][k] + acc[3][k]));
     }
+    *out = std::array::from_fn(|k| (acc[0][k] + acc[1][k]) + (acc[2][k] + acc[3][k]));
 }
 
 /// The norms of block `b` after [`update_block`], from the norms and dot products x·m
@@ -421,5 +513,75 @@ fn update_norms(bl: &mut Blocked, b: usize, h: &[f32; LANES], dots: &[f32], xx: 
     for ((n, &d), &hk) in norms.iter_mut().zip(&dots[b * LANES..]).zip(h) {
         let c = 1.0 - hk;
         *n = fmadd(c * c, *n, fmadd(2.0 * hk * c, d, hk * hk * xx));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Values in [-2, 2) from a seeded generator, some factors exactly 0.
+    fn values(n: usize, seed: u64) -> Vec<f32> {
+        let mut rng = SplitMix64::new(seed);
+        (0..n)
+            .map(|_| (rng.below(1 << 20) as f32 / (1 << 18) as f32) - 2.0)
+            .collect()
+    }
+
+    #[test]
+    fn update_kernels_match_the_portable_ones_bit_for_bit() {
+        for dim in [1usize, 3, 4, 7, 57, 61] {
+            let data = values(dim * LANES, dim as u64);
+            let x = values(dim, 100 + dim as u64);
+            let xn = values(dim, 200 + dim as u64);
+            let h: [f32; LANES] = std::array::from_fn(|k| {
+                if k % 5 == 0 {
+                    0.0
+                } else {
+                    (k as f32 * 0.37).fract()
+                }
+            });
+            let mut nodes = vec![0f32; dim * LANES];
+            // Blocked::from_node_major with a zero centre keeps the values as they are.
+            for (n, v) in nodes.chunks_exact_mut(dim).enumerate() {
+                for d in 0..dim {
+                    v[d] = data[d * LANES + n];
+                }
+            }
+            let fresh = || Blocked::from_node_major(&nodes, dim, &vec![0f32; dim]);
+
+            let mut bl = fresh();
+            update_block(&mut bl, 0, &h, &x);
+            let mut want = data.clone();
+            update_block_portable(&mut want, &h, &x);
+            assert!(
+                bl.data
+                    .iter()
+                    .zip(&want)
+                    .all(|(a, b)| a.to_bits() == b.to_bits())
+            );
+
+            let mut bl = fresh();
+            let mut out = [0f32; LANES];
+            update_dots(&mut bl, 0, &h, &x, &xn, &mut out);
+            let mut want = data.clone();
+            let mut want_out = [0f32; LANES];
+            update_dots_portable(&mut want, &h, &x, &xn, &mut want_out);
+            assert!(
+                bl.data
+                    .iter()
+                    .zip(&want)
+                    .all(|(a, b)| a.to_bits() == b.to_bits())
+            );
+            assert!(
+                out.iter()
+                    .zip(&want_out)
+                    .all(|(a, b)| a.to_bits() == b.to_bits())
+            );
+            // h = 0 leaves a node as it was.
+            for d in 0..dim {
+                assert_eq!(bl.data[d * LANES].to_bits(), data[d * LANES].to_bits());
+            }
+        }
     }
 }

@@ -58,10 +58,50 @@ pub(crate) struct Blocked {
     pub(crate) dim: usize,
     pub(crate) n_nodes: usize,
     pub(crate) n_blocks: usize,
-    pub(crate) data: Vec<f32>,
+    pub(crate) data: Aligned,
     /// ‖m‖² per padded node (+∞ for padding): [`block_norms`] of `data`, except that the
     /// online trainer updates them by formula between its once-per-epoch refreshes.
     pub(crate) norms: Vec<f32>,
+}
+
+/// A cache line of floats.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
+struct Line([f32; 16]);
+
+/// Floats in a buffer aligned to cache lines, so that no vector access to a block's columns
+/// (`LANES` floats each) straddles two lines: with the allocator's 16-byte alignment half of
+/// them did, and the online trainer's time moved by 30 % from one allocation to the next.
+#[derive(Clone, Debug)]
+pub(crate) struct Aligned {
+    lines: Vec<Line>,
+    len: usize,
+}
+
+impl Aligned {
+    /// `len` zeros.
+    pub(crate) fn zeroed(len: usize) -> Aligned {
+        Aligned {
+            lines: vec![Line([0.0; 16]); len.div_ceil(16)],
+            len,
+        }
+    }
+}
+
+impl std::ops::Deref for Aligned {
+    type Target = [f32];
+    fn deref(&self) -> &[f32] {
+        // SAFETY: `Line` is `repr(C)` over 16 f32 with no padding (size 64 = align), so the
+        // lines are `16 * lines.len() >= len` contiguous, initialised f32.
+        unsafe { std::slice::from_raw_parts(self.lines.as_ptr().cast::<f32>(), self.len) }
+    }
+}
+
+impl std::ops::DerefMut for Aligned {
+    fn deref_mut(&mut self) -> &mut [f32] {
+        // SAFETY: as in `deref`, and `&mut self` makes the borrow unique.
+        unsafe { std::slice::from_raw_parts_mut(self.lines.as_mut_ptr().cast::<f32>(), self.len) }
+    }
 }
 
 /// Running minimum of (score, node id) for one frame, block by block: the smallest block
@@ -121,7 +161,7 @@ impl Blocked {
         assert_eq!(center.len(), dim);
         let n_nodes = nodes.len() / dim;
         let n_blocks = n_nodes.div_ceil(LANES);
-        let mut data = vec![0f32; n_blocks * dim * LANES];
+        let mut data = Aligned::zeroed(n_blocks * dim * LANES);
         for (n, v) in nodes.chunks_exact(dim).enumerate() {
             let (b, k) = (n / LANES, n % LANES);
             for d in 0..dim {

@@ -250,17 +250,25 @@ fn run(
 /// the other's. Slots alternate by step parity, so a thread that runs ahead cannot overwrite
 /// a value its partner has not read yet.
 struct Exchange {
-    slots: [[AtomicU64; 2]; 2],
-    steps: [AtomicU64; 2],
+    /// One per thread, written only by it.
+    sides: [Published; 2],
     /// Set when a thread leaves early (cancelled, or unwinding), so its partner stops waiting.
     gone: AtomicBool,
+}
+
+/// A thread's published values and step count, on cache lines of their own: were both
+/// threads' on one line, each write would also take it from the partner spinning on it.
+#[derive(Default)]
+#[repr(align(128))]
+struct Published {
+    slots: [AtomicU64; 2],
+    step: AtomicU64,
 }
 
 impl Exchange {
     fn new() -> Exchange {
         Exchange {
-            slots: Default::default(),
-            steps: Default::default(),
+            sides: Default::default(),
             gone: AtomicBool::new(false),
         }
     }
@@ -268,11 +276,11 @@ impl Exchange {
     /// Thread `me`'s `k`-th exchange: publishes `value`, returns the partner's, or `None`
     /// if the partner has left.
     fn swap(&self, me: usize, k: u64, value: u64) -> Option<u64> {
-        self.slots[me][(k % 2) as usize].store(value, Ordering::Relaxed);
-        self.steps[me].store(k + 1, Ordering::Release);
-        let other = 1 - me;
+        let (mine, theirs) = (&self.sides[me], &self.sides[1 - me]);
+        mine.slots[(k % 2) as usize].store(value, Ordering::Relaxed);
+        mine.step.store(k + 1, Ordering::Release);
         let mut spins = 0u32;
-        while self.steps[other].load(Ordering::Acquire) <= k {
+        while theirs.step.load(Ordering::Acquire) <= k {
             if self.gone.load(Ordering::Acquire) {
                 return None;
             }
@@ -284,7 +292,7 @@ impl Exchange {
                 std::thread::yield_now();
             }
         }
-        Some(self.slots[other][(k % 2) as usize].load(Ordering::Relaxed))
+        Some(theirs.slots[(k % 2) as usize].load(Ordering::Relaxed))
     }
 }
 

@@ -230,30 +230,7 @@ impl Blocked {
         let stride = self.dim * LANES;
         let blk = &self.data[b0 * stride..(b0 + NB) * stride];
         let xt = &xt[..self.dim * F];
-        #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
-        // SAFETY: this build targets avx512f (the cfg above), so every CPU running it has it.
-        unsafe {
-            simd::dots_avx512::<F, NB>(blk, self.dim, xt, out)
-        };
-        #[cfg(all(
-            target_arch = "x86_64",
-            not(target_feature = "avx512f"),
-            target_feature = "avx2",
-            target_feature = "fma"
-        ))]
-        // SAFETY: this build targets avx2 + fma (the cfg above), so every CPU running it
-        // has them.
-        unsafe {
-            simd::dots_avx2::<F, NB>(blk, self.dim, xt, out)
-        };
-        #[cfg(not(all(
-            target_arch = "x86_64",
-            any(
-                target_feature = "avx512f",
-                all(target_feature = "avx2", target_feature = "fma")
-            )
-        )))]
-        dots_portable::<F, NB>(blk, self.dim, xt, out);
+        kernels::dots::<F, NB>(blk, self.dim, xt, out);
     }
 
     /// The norms of block `b`.
@@ -398,32 +375,31 @@ impl Blocked {
     }
 }
 
-/// The register tile of [`Blocked::dots`], portable version. Kept out of line: inlined into
-/// a larger loop nest LLVM may vectorise it across frames with gathers instead (10× slower).
+#[cfg(not(all(
+    target_arch = "x86_64",
+    any(
+        target_feature = "avx512f",
+        all(target_feature = "avx2", target_feature = "fma")
+    )
+)))]
+pub(crate) use portable as kernels;
+#[cfg(all(
+    target_arch = "x86_64",
+    not(target_feature = "avx512f"),
+    target_feature = "avx2",
+    target_feature = "fma"
+))]
+pub(crate) use simd::avx2 as kernels;
+/// The kernels over blocks of this build, chosen once by the target's features: `dots`
+/// (the register tile of [`Blocked::dots`]), `update_block` and `update_dots` (the online
+/// trainer's update, without and with the next sample's dot products). Every version does
+/// the same floating-point operations in the same order as [`portable`]'s.
+#[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+pub(crate) use simd::avx512 as kernels;
+
+/// The reference kernels, in plain Rust (the SIMD ones are tested against them bit for bit).
 #[cfg_attr(target_arch = "x86_64", allow(dead_code))]
-#[inline(never)]
-fn dots_portable<const F: usize, const NB: usize>(
-    blk: &[f32],
-    dim: usize,
-    xt: &[f32],
-    out: &mut [[[f32; LANES]; NB]; F],
-) {
-    let stride = dim * LANES;
-    let mut acc = [[[0f32; LANES]; NB]; F];
-    for d in 0..dim {
-        let xs: &[f32; F] = xt[d * F..d * F + F].try_into().unwrap();
-        for j in 0..NB {
-            let col: &[f32; LANES] = blk[j * stride + d * LANES..][..LANES].try_into().unwrap();
-            for f in 0..F {
-                let xv = xs[f];
-                for k in 0..LANES {
-                    acc[f][j][k] = fmadd(xv, col[k], acc[f][j][k]);
-                }
-            }
-        }
-    }
-    *out = acc;
-}
+pub(crate) mod portable;
 
 /// Explicit SIMD kernels (LLVM's auto-vectoriser does not reliably keep these register
 /// tiles in registers).

@@ -26,7 +26,7 @@ const fn avx2_pass(frames: usize, blocks: usize) -> usize {
 /// The register tile of [`Blocked::dots`] with AVX2 + FMA: `F × NB × P` ymm accumulators,
 /// in `LANES / 8 / P` passes over the dimensions, so that a wide tile of frames does not
 /// spill (16 ymm registers against AVX-512's 32). Same operations in the same order as
-/// [`super::dots_portable`] with FMA: one chain over d per node and frame.
+/// [`super::portable::dots`] with FMA: one chain over d per node and frame.
 #[cfg(not(target_feature = "avx512f"))]
 #[target_feature(enable = "avx2,fma")]
 #[inline(never)]
@@ -79,7 +79,7 @@ pub(crate) fn dots_avx2<const F: usize, const NB: usize>(
 
 /// One online-SOM update of a block with AVX2 + FMA: m += h·(x − m) per node (h = 0
 /// leaves a node bit-for-bit unchanged). Same operations as the portable version in
-/// `som/online.rs`.
+/// [`super::portable`].
 #[cfg(not(target_feature = "avx512f"))]
 #[target_feature(enable = "avx2,fma")]
 pub(crate) fn update_block_avx2(block: &mut [f32], h: &[f32; LANES], x: &[f32]) {
@@ -107,7 +107,7 @@ pub(crate) fn update_block_avx2(block: &mut [f32], h: &[f32; LANES], x: &[f32]) 
 /// [`update_block_avx2`] that also writes to `out` the dot products of the next sample
 /// `xn` with the updated vectors, in four partial sums over d mod 4 added as
 /// (s0 + s1) + (s2 + s3): the same operations as the portable version in
-/// `som/online.rs`. Half a block (16 nodes, one cache line per dimension) at a time, so
+/// [`super::portable`]. Half a block (16 nodes, one cache line per dimension) at a time, so
 /// that the 4 × 2 accumulators, the factors and the broadcasts fit in 16 ymm registers.
 #[cfg(not(target_feature = "avx512f"))]
 #[target_feature(enable = "avx2,fma")]
@@ -201,7 +201,7 @@ unsafe fn store16(p: *mut f32, v: __m512) {
 }
 
 /// The register tile of [`Blocked::dots`] with AVX-512: `F × NB × LANES / 16` zmm
-/// accumulators. Same operations in the same order as [`super::dots_portable`] with FMA.
+/// accumulators. Same operations in the same order as [`super::portable::dots`] with FMA.
 #[cfg(target_feature = "avx512f")]
 #[target_feature(enable = "avx512f")]
 #[inline(never)]
@@ -242,7 +242,7 @@ pub(crate) fn dots_avx512<const F: usize, const NB: usize>(
 }
 
 /// One online-SOM update of a block: m += h·(x − m) per node (h = 0 leaves a node
-/// bit-for-bit unchanged). Same operations as the portable version in `som.rs`.
+/// bit-for-bit unchanged). Same operations as the version in [`super::portable`].
 #[cfg(target_feature = "avx512f")]
 #[target_feature(enable = "avx512f")]
 pub(crate) fn update_block_avx512(block: &mut [f32], h: &[f32; LANES], x: &[f32]) {
@@ -270,7 +270,7 @@ pub(crate) fn update_block_avx512(block: &mut [f32], h: &[f32; LANES], x: &[f32]
 /// [`update_block_avx512`] that also writes to `out` the dot products of the next sample `xn`
 /// with the updated vectors, in four partial sums over d mod 4 (so that the FMA chains
 /// do not bound the loop), added as (s0 + s1) + (s2 + s3). Same operations as the
-/// portable version in `som.rs`.
+/// version in [`super::portable`].
 #[cfg(target_feature = "avx512f")]
 #[target_feature(enable = "avx512f")]
 pub(crate) fn update_dots_avx512(
@@ -329,5 +329,87 @@ pub(crate) fn update_dots_avx512(
         );
         // SAFETY: out has LANES = 16 * V floats.
         unsafe { store16(out.as_mut_ptr().add(16 * v), sum) };
+    }
+}
+
+/// The AVX2 + FMA kernels under the names [`super::kernels`] gives them.
+#[cfg(all(
+    not(target_feature = "avx512f"),
+    target_feature = "avx2",
+    target_feature = "fma"
+))]
+pub(crate) mod avx2 {
+    use super::LANES;
+
+    /// [`super::dots_avx2`].
+    #[inline]
+    pub(crate) fn dots<const F: usize, const NB: usize>(
+        blk: &[f32],
+        dim: usize,
+        xt: &[f32],
+        out: &mut [[[f32; LANES]; NB]; F],
+    ) {
+        // SAFETY: this module exists only in builds that target avx2 + fma (its cfg), so
+        // every CPU running them has both.
+        unsafe { super::dots_avx2::<F, NB>(blk, dim, xt, out) }
+    }
+
+    /// [`super::update_block_avx2`].
+    #[inline]
+    pub(crate) fn update_block(block: &mut [f32], h: &[f32; LANES], x: &[f32]) {
+        // SAFETY: as in `dots`.
+        unsafe { super::update_block_avx2(block, h, x) }
+    }
+
+    /// [`super::update_dots_avx2`].
+    #[inline]
+    pub(crate) fn update_dots(
+        block: &mut [f32],
+        h: &[f32; LANES],
+        x: &[f32],
+        xn: &[f32],
+        out: &mut [f32; LANES],
+    ) {
+        // SAFETY: as in `dots`.
+        unsafe { super::update_dots_avx2(block, h, x, xn, out) }
+    }
+}
+
+/// The AVX-512 kernels under the names [`super::kernels`] gives them.
+#[cfg(target_feature = "avx512f")]
+pub(crate) mod avx512 {
+    use super::LANES;
+
+    /// [`super::dots_avx512`].
+    #[inline]
+    pub(crate) fn dots<const F: usize, const NB: usize>(
+        blk: &[f32],
+        dim: usize,
+        xt: &[f32],
+        out: &mut [[[f32; LANES]; NB]; F],
+    ) {
+        // SAFETY: this module exists only in builds that target avx512f (its cfg), so every
+        // CPU running them has it.
+        unsafe { super::dots_avx512::<F, NB>(blk, dim, xt, out) }
+    }
+
+    /// [`super::update_block_avx512`].
+    #[inline]
+    pub(crate) fn update_block(block: &mut [f32], h: &[f32; LANES], x: &[f32]) {
+        // SAFETY: as in `dots`.
+        unsafe { super::update_block_avx512(block, h, x) }
+    }
+
+    /// [`super::update_dots_avx512`].
+    #[inline]
+    pub(crate) fn update_dots(
+        block: &mut [f32],
+        h: &[f32; LANES],
+        x: &[f32],
+        xn: &[f32],
+        out: &mut [f32; LANES],
+    ) {
+        // SAFETY: as in `dots`.
+        unsafe { super::update_dots_avx512(block, h, x, xn, out) }
     }
 }

@@ -9,7 +9,7 @@
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 use super::{SomError, SplitMix64, TrainConfig, alpha, gaussian_table};
-use crate::bmu::{Blocked, LANES};
+use crate::bmu::{Blocked, LANES, kernels};
 
 /// Blocks below which the map is trained by one thread: the barrier would cost more than
 /// the half of the work it saves.
@@ -408,42 +408,7 @@ pub(super) fn train_online(
 #[inline(never)]
 fn update_block(bl: &mut Blocked, b: usize, h: &[f32; LANES], x: &[f32]) {
     let stride = bl.dim * LANES;
-    let block = &mut bl.data[b * stride..(b + 1) * stride];
-    #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
-    // SAFETY: this build targets avx512f (the cfg above), so every CPU running it has it.
-    unsafe {
-        crate::bmu::simd::update_block_avx512(block, h, x)
-    };
-    #[cfg(all(
-        target_arch = "x86_64",
-        not(target_feature = "avx512f"),
-        target_feature = "avx2",
-        target_feature = "fma"
-    ))]
-    // SAFETY: this build targets avx2 + fma (the cfg above).
-    unsafe {
-        crate::bmu::simd::update_block_avx2(block, h, x)
-    };
-    #[cfg(not(all(
-        target_arch = "x86_64",
-        any(
-            target_feature = "avx512f",
-            all(target_feature = "avx2", target_feature = "fma")
-        )
-    )))]
-    update_block_portable(block, h, x);
-}
-
-/// [`update_block`] on one block's data, portable version (the reference the SIMD
-/// kernels match bit for bit).
-#[cfg_attr(target_arch = "x86_64", allow(dead_code))]
-fn update_block_portable(block: &mut [f32], h: &[f32; LANES], x: &[f32]) {
-    for (col, &xd) in block.chunks_exact_mut(LANES).zip(x) {
-        let col: &mut [f32; LANES] = col.try_into().unwrap();
-        for k in 0..LANES {
-            col[k] = crate::bmu::fmadd(h[k], xd - col[k], col[k]);
-        }
-    }
+    kernels::update_block(&mut bl.data[b * stride..(b + 1) * stride], h, x);
 }
 
 /// [`update_block`], writing to `out` the dot products of the next sample `xn` with the
@@ -458,55 +423,7 @@ fn update_dots(
     out: &mut [f32; LANES],
 ) {
     let stride = bl.dim * LANES;
-    let block = &mut bl.data[b * stride..(b + 1) * stride];
-    #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
-    // SAFETY: this build targets avx512f (the cfg above), so every CPU running it has it.
-    unsafe {
-        crate::bmu::simd::update_dots_avx512(block, h, x, xn, out)
-    };
-    #[cfg(all(
-        target_arch = "x86_64",
-        not(target_feature = "avx512f"),
-        target_feature = "avx2",
-        target_feature = "fma"
-    ))]
-    // SAFETY: this build targets avx2 + fma (the cfg above).
-    unsafe {
-        crate::bmu::simd::update_dots_avx2(block, h, x, xn, out)
-    };
-    #[cfg(not(all(
-        target_arch = "x86_64",
-        any(
-            target_feature = "avx512f",
-            all(target_feature = "avx2", target_feature = "fma")
-        )
-    )))]
-    update_dots_portable(block, h, x, xn, out);
-}
-
-/// [`update_dots`] on one block's data, portable version (the reference the SIMD kernels
-/// match bit for bit).
-#[cfg_attr(target_arch = "x86_64", allow(dead_code))]
-fn update_dots_portable(
-    block: &mut [f32],
-    h: &[f32; LANES],
-    x: &[f32],
-    xn: &[f32],
-    out: &mut [f32; LANES],
-) {
-    use crate::bmu::fmadd;
-    let mut acc = [[0f32; LANES]; 4];
-    let full = x.len() / 4 * 4;
-    for (d, col) in block.chunks_exact_mut(LANES).enumerate() {
-        let r = if d < full { d % 4 } else { 0 };
-        let col: &mut [f32; LANES] = col.try_into().unwrap();
-        for k in 0..LANES {
-            let m = fmadd(h[k], x[d] - col[k], col[k]);
-            col[k] = m;
-            acc[r][k] = fmadd(xn[d], m, acc[r][k]);
-        }
-    }
-    *out = std::array::from_fn(|k| (acc[0][k] + acc[1][k]) + (acc[2][k] + acc[3][k]));
+    kernels::update_dots(&mut bl.data[b * stride..(b + 1) * stride], h, x, xn, out);
 }
 
 /// The norms of block `b` after [`update_block`], from the norms and dot products x·m
@@ -561,7 +478,7 @@ mod tests {
             let mut bl = fresh();
             update_block(&mut bl, 0, &h, &x);
             let mut want = data.clone();
-            update_block_portable(&mut want, &h, &x);
+            crate::bmu::portable::update_block(&mut want, &h, &x);
             assert!(
                 bl.data
                     .iter()
@@ -574,7 +491,7 @@ mod tests {
             update_dots(&mut bl, 0, &h, &x, &xn, &mut out);
             let mut want = data.clone();
             let mut want_out = [0f32; LANES];
-            update_dots_portable(&mut want, &h, &x, &xn, &mut want_out);
+            crate::bmu::portable::update_dots(&mut want, &h, &x, &xn, &mut want_out);
             assert!(
                 bl.data
                     .iter()

@@ -17,6 +17,10 @@
 //!   `bmu_motionmap.npy`, and prints one JSON line (also `OUT_DIR/bmu.json`); `peers.py` then
 //!   times numpy/OpenBLAS on the same arrays and checks that the nodes agree.
 //!
+//! - `cargo run --release --example som_peers -- online OUT_DIR` times only the online trainer
+//!   on the paper workload, on 2 threads then 1 (`PEERS_REPEATS` runs each, every run printed):
+//!   the quick check of a change to the trainer, without the peers.
+//!
 //! All arrays are little-endian float32 `.npy` (format 1.0, C order).
 
 use motionmap_engine::map::Map;
@@ -69,8 +73,9 @@ fn main() {
         [cmd, dir] if cmd == "export" => export(Path::new(dir)),
         [cmd, dir] if cmd == "train" => train(Path::new(dir)),
         [cmd, dir] if cmd == "bmu" => bmu(Path::new(dir)),
+        [cmd, dir] if cmd == "online" => online(Path::new(dir)),
         _ => {
-            eprintln!("usage: som_peers export|train|bmu OUT_DIR");
+            eprintln!("usage: som_peers export|train|bmu|online OUT_DIR");
             std::process::exit(2);
         }
     }
@@ -225,6 +230,40 @@ fn train(dir: &Path) {
             });
             println!("{line}");
             writeln!(log, "{line}").unwrap();
+        }
+    }
+}
+
+/// The online trainer on the paper workload, each run's wall time and QE, on two threads then
+/// one.
+fn online(dir: &Path) {
+    let repeats: usize = std::env::var("PEERS_REPEATS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(3)
+        .max(1);
+    let w = &WORKLOADS[0];
+    let (shape, data) = read_npy(&dir.join(w.data));
+    let cfg = TrainConfig {
+        nx: w.nx,
+        ny: w.ny,
+        epochs: w.epochs,
+        trainer: Trainer::Online,
+        cooling: Cooling::Linear,
+        init: Init::Pca,
+        seed: 0,
+    };
+    for threads in [2, 1] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        for _ in 0..repeats {
+            let t = Instant::now();
+            let m = pool.install(|| som::train(&data, shape[1], &cfg, &mut |_, _| true));
+            let dt = t.elapsed().as_secs_f64();
+            let qe = som::quantization_error(&m.expect("train"), &data);
+            println!("online {threads} threads: {dt:.3} s, QE {qe:.6}");
         }
     }
 }

@@ -23,9 +23,9 @@ pub(crate) const LANES: usize = 32;
 /// `TILE × LANES` = 16 zmm accumulators. Elsewhere 6 frames × half a block at a time = 12 ymm
 /// accumulators (measured on a Zen 3 with AVX2: 6 beat 3, 4 and 12 frames by 25–55 %).
 #[cfg(target_feature = "avx512f")]
-const TILE: usize = 8;
+pub(crate) const TILE: usize = 8;
 #[cfg(not(target_feature = "avx512f"))]
-const TILE: usize = 6;
+pub(crate) const TILE: usize = 6;
 
 /// Blocks scored together for a single frame (8 independent accumulator chains). The
 /// portable version stays at 2: with more, LLVM vectorises across blocks with gathers.
@@ -289,44 +289,6 @@ impl Blocked {
         self.argmin_tile::<1>(x)[0]
     }
 
-    /// x·m for the nodes of blocks `b_from..b_to`, written to `out[b * LANES..]`.
-    pub(crate) fn dots_range(&self, x: &[f32], b_from: usize, b_to: usize, out: &mut [f32]) {
-        let mut b = b_from;
-        while SINGLE_BLOCKS == 4 && b + 4 <= b_to {
-            self.keep_dots::<4>(b, x, out);
-            b += 4;
-        }
-        while b + 2 <= b_to {
-            self.keep_dots::<2>(b, x, out);
-            b += 2;
-        }
-        while b < b_to {
-            self.keep_dots::<1>(b, x, out);
-            b += 1;
-        }
-    }
-
-    #[inline(always)]
-    fn keep_dots<const NB: usize>(&self, b0: usize, x: &[f32], out: &mut [f32]) {
-        let (blocks, _) = out.as_chunks_mut::<LANES>();
-        let o: &mut [[f32; LANES]; NB] = (&mut blocks[b0..b0 + NB]).try_into().unwrap();
-        self.dots::<1, NB>(b0, x, std::array::from_mut(o));
-    }
-
-    /// The best node given x·m of every padded node, with its score: the smallest score
-    /// ‖m‖² − 2x·m, then the first node with it (the same node [`argmin1`](Self::argmin1)
-    /// picks from the same dot products); `None` for the node when no score is comparable.
-    pub(crate) fn best_from_dots(&self, dots: &[f32]) -> (f32, Option<u32>) {
-        let mut min = BlockMin::NEW;
-        for (b, d) in dots.as_chunks::<LANES>().0[..self.n_blocks]
-            .iter()
-            .enumerate()
-        {
-            min.offer(b, self.block_norm(b), d);
-        }
-        (min.best, (min.block != usize::MAX).then(|| min.finish()))
-    }
-
     /// Best nodes of row-major `frames`, each minus `center`, written to `out`, in tiles of
     /// [`TILE`] frames.
     pub(crate) fn bmus_into(&self, frames: &[f32], center: &[f32], out: &mut [u32]) {
@@ -391,9 +353,9 @@ pub(crate) use portable as kernels;
 ))]
 pub(crate) use simd::avx2 as kernels;
 /// The kernels over blocks of this build, chosen once by the target's features: `dots`
-/// (the register tile of [`Blocked::dots`]), `update_block` and `update_dots` (the online
-/// trainer's update, without and with the next sample's dot products). Every version does
-/// the same floating-point operations in the same order as [`portable`]'s.
+/// (the register tile of [`Blocked::dots`]) and `apply` (the online trainer's deferred
+/// updates). Every version does the same floating-point operations in the same order as
+/// [`portable`]'s.
 #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
 pub(crate) use simd::avx512 as kernels;
 
@@ -405,6 +367,35 @@ pub(crate) mod portable;
 /// tiles in registers).
 #[cfg(target_arch = "x86_64")]
 pub(crate) mod simd;
+
+/// The best node of a frame from the norms and the frame's dot products x·m of every padded
+/// node (as many of each, a multiple of 8): the smallest score ‖m‖² − 2x·m, then the first
+/// node with it (the node [`Blocked::argmin1`] picks from the same values); node 0 when no
+/// score is comparable. Two vectorised passes: the minimum, then its first position.
+pub(crate) fn best_of(norms: &[f32], dots: &[f32]) -> u32 {
+    let score = |n: f32, d: f32| n - 2.0 * d;
+    let (nc, dc) = (norms.as_chunks::<8>().0, dots.as_chunks::<8>().0);
+    let mut m = [f32::INFINITY; 8];
+    for (n, d) in nc.iter().zip(dc) {
+        for k in 0..8 {
+            let s = score(n[k], d[k]);
+            m[k] = if s < m[k] { s } else { m[k] };
+        }
+    }
+    let min = m
+        .iter()
+        .fold(f32::INFINITY, |a, &v| if v < a { v } else { a });
+    if min == f32::INFINITY {
+        return 0;
+    }
+    for (c, (n, d)) in nc.iter().zip(dc).enumerate() {
+        let hit = (0..8).fold(0u32, |a, k| a | (u32::from(score(n[k], d[k]) == min) << k));
+        if hit != 0 {
+            return (c * 8 + hit.trailing_zeros() as usize) as u32;
+        }
+    }
+    0
+}
 
 /// The smallest of a block's scores, NaN ignored, by halving (vector min instructions;
 /// `f32::min` in a fold is a scalar chain).

@@ -29,36 +29,26 @@ pub(crate) fn dots<const F: usize, const NB: usize>(
     *out = acc;
 }
 
-/// m += h·(x − m) for the nodes of one block (`block.len() == x.len() * LANES`; h = 0 leaves a
-/// node bit-for-bit unchanged).
-pub(crate) fn update_block(block: &mut [f32], h: &[f32; LANES], x: &[f32]) {
-    for (col, &xd) in block.chunks_exact_mut(LANES).zip(x) {
-        let col: &mut [f32; LANES] = col.try_into().unwrap();
-        for k in 0..LANES {
-            col[k] = fmadd(h[k], xd - col[k], col[k]);
-        }
-    }
-}
-
-/// [`update_block`], writing to `out` the dot products of the next sample `xn` with the
-/// updated vectors, in four partial sums over d mod 4 added as (s0 + s1) + (s2 + s3).
-pub(crate) fn update_dots(
+/// m ← a·m + Σᵢ cᵢ·xᵢ for the nodes of one block: `r = coef.len()` deferred online updates
+/// applied at once (`a` and `coef` per node, sample `i`'s component `d` at
+/// `xt[d * x_stride + i]`), summed in the order i = 0, 1, … after the product a·m. With
+/// a = 1 and every c = 0 a node is left bit-for-bit as it was.
+pub(crate) fn apply(
     block: &mut [f32],
-    h: &[f32; LANES],
-    x: &[f32],
-    xn: &[f32],
-    out: &mut [f32; LANES],
+    a: &[f32; LANES],
+    coef: &[[f32; LANES]],
+    xt: &[f32],
+    x_stride: usize,
 ) {
-    let mut acc = [[0f32; LANES]; 4];
-    let full = x.len() / 4 * 4;
     for (d, col) in block.chunks_exact_mut(LANES).enumerate() {
-        let r = if d < full { d % 4 } else { 0 };
         let col: &mut [f32; LANES] = col.try_into().unwrap();
-        for k in 0..LANES {
-            let m = fmadd(h[k], x[d] - col[k], col[k]);
-            col[k] = m;
-            acc[r][k] = fmadd(xn[d], m, acc[r][k]);
+        let xd = &xt[d * x_stride..][..coef.len()];
+        let mut acc: [f32; LANES] = std::array::from_fn(|k| a[k] * col[k]);
+        for (c, &xv) in coef.iter().zip(xd) {
+            for k in 0..LANES {
+                acc[k] = fmadd(c[k], xv, acc[k]);
+            }
         }
+        *col = acc;
     }
-    *out = std::array::from_fn(|k| (acc[0][k] + acc[1][k]) + (acc[2][k] + acc[3][k]));
 }

@@ -1,6 +1,6 @@
 //! Explicit SIMD kernels for the blocked layout of [`super::Blocked`] (LLVM's
 //! auto-vectoriser does not reliably keep these register tiles in registers): the BMU dot
-//! products and the online trainer's updates, for AVX-512 and for AVX2 + FMA.
+//! products (AVX-512 and AVX2 + FMA) and the online trainer's deferred updates (AVX2 + FMA).
 
 // Register tiles read best as index loops.
 #![allow(dead_code, clippy::needless_range_loop)]
@@ -77,111 +77,66 @@ pub(crate) fn dots_avx2<const F: usize, const NB: usize>(
     }
 }
 
-/// One online-SOM update of a block with AVX2 + FMA: m += h·(x − m) per node (h = 0
-/// leaves a node bit-for-bit unchanged). Same operations as the portable version in
-/// [`super::portable`].
+/// The deferred online updates of a block with AVX2 + FMA, m ← a·m + Σᵢ cᵢ·xᵢ: the same
+/// operations in the same order per node and dimension as [`super::portable::apply`]. Two
+/// dimensions of the block at a time, so that 8 accumulator chains hide the FMA latency
+/// (one column alone, 4 chains, ran at half the FMA rate).
 #[cfg(not(target_feature = "avx512f"))]
 #[target_feature(enable = "avx2,fma")]
-pub(crate) fn update_block_avx2(block: &mut [f32], h: &[f32; LANES], x: &[f32]) {
-    const V: usize = LANES / 8;
-    assert!(block.len() >= x.len() * LANES);
-    let mut hv = [_mm256_setzero_ps(); V];
-    for (v, hv) in hv.iter_mut().enumerate() {
-        // SAFETY: h has LANES = 8 * V floats.
-        *hv = unsafe { _mm256_loadu_ps(h.as_ptr().add(8 * v)) };
-    }
-    let base = block.as_mut_ptr();
-    for (d, &xd) in x.iter().enumerate() {
-        let xv = _mm256_set1_ps(xd);
-        for (v, &hv) in hv.iter().enumerate() {
-            // SAFETY: d * LANES + 8 * v + 8 <= x.len() * LANES <= block.len() (asserted).
-            unsafe {
-                let p = base.add(d * LANES + 8 * v);
-                let m = _mm256_loadu_ps(p);
-                _mm256_storeu_ps(p, _mm256_fmadd_ps(hv, _mm256_sub_ps(xv, m), m));
-            }
-        }
-    }
-}
-
-/// [`update_block_avx2`] that also writes to `out` the dot products of the next sample
-/// `xn` with the updated vectors, in four partial sums over d mod 4 added as
-/// (s0 + s1) + (s2 + s3): the same operations as the portable version in
-/// [`super::portable`]. Half a block (16 nodes, one cache line per dimension) at a time, so
-/// that the 4 × 2 accumulators, the factors and the broadcasts fit in 16 ymm registers.
-#[cfg(not(target_feature = "avx512f"))]
-#[target_feature(enable = "avx2,fma")]
-pub(crate) fn update_dots_avx2(
+pub(crate) fn apply_avx2(
     block: &mut [f32],
-    h: &[f32; LANES],
-    x: &[f32],
-    xn: &[f32],
-    out: &mut [f32; LANES],
+    a: &[f32; LANES],
+    coef: &[[f32; LANES]],
+    xt: &[f32],
+    x_stride: usize,
 ) {
-    const HALF: usize = LANES / 16;
-    let dim = x.len();
-    assert!(block.len() >= dim * LANES && xn.len() == dim);
-    let base = block.as_mut_ptr();
-    for half in 0..2 {
-        let off = half * LANES / 2;
-        let mut hv = [_mm256_setzero_ps(); HALF];
-        for (v, hv) in hv.iter_mut().enumerate() {
-            // SAFETY: off + 8 * v + 8 <= LANES = h.len().
-            *hv = unsafe { _mm256_loadu_ps(h.as_ptr().add(off + 8 * v)) };
-        }
-        let mut acc = [[_mm256_setzero_ps(); HALF]; 4];
-        // A macro, not a closure, as in `update_dots_avx512`.
-        macro_rules! step {
-            ($d:expr, $r:expr) => {{
-                let d = $d;
-                // SAFETY: d < dim = x.len() = xn.len() (asserted); unchecked, as the
-                // bounds checks cost 10 % of this loop.
-                let (xv, nv) = unsafe {
-                    (
-                        _mm256_set1_ps(*x.get_unchecked(d)),
-                        _mm256_set1_ps(*xn.get_unchecked(d)),
-                    )
-                };
-                for v in 0..HALF {
-                    // SAFETY: d * LANES + off + 8 * v + 8 <= dim * LANES <= block.len().
-                    unsafe {
-                        let p = base.add(d * LANES + off + 8 * v);
-                        let m = _mm256_loadu_ps(p);
-                        let m = _mm256_fmadd_ps(hv[v], _mm256_sub_ps(xv, m), m);
-                        _mm256_storeu_ps(p, m);
-                        acc[$r][v] = _mm256_fmadd_ps(nv, m, acc[$r][v]);
+    const V: usize = LANES / 8;
+    let (r, dim) = (coef.len(), block.len() / LANES);
+    assert!(r <= x_stride && (dim == 0 || xt.len() >= (dim - 1) * x_stride + r));
+    let mut av = [_mm256_setzero_ps(); V];
+    for (v, av) in av.iter_mut().enumerate() {
+        // SAFETY: a has LANES = 8 * V floats.
+        *av = unsafe { _mm256_loadu_ps(a.as_ptr().add(8 * v)) };
+    }
+    let (base, xp) = (block.as_mut_ptr(), xt.as_ptr());
+    // SAFETY of the accesses in `cols!`: column d + e < dim lies in the block
+    // (dim * LANES <= block.len()), each row of `coef` has LANES = 8 * V floats, and sample
+    // i < r of dimension d + e < dim is at (d + e) * x_stride + i < xt.len() (asserted).
+    macro_rules! cols {
+        ($d:expr, $nd:expr) => {{
+            let mut acc = [[_mm256_setzero_ps(); V]; $nd];
+            for e in 0..$nd {
+                for v in 0..V {
+                    let m = unsafe { _mm256_loadu_ps(base.add(($d + e) * LANES + 8 * v)) };
+                    acc[e][v] = _mm256_mul_ps(av[v], m);
+                }
+            }
+            for (i, c) in coef.iter().enumerate() {
+                for e in 0..$nd {
+                    let xv = _mm256_set1_ps(unsafe { *xp.add(($d + e) * x_stride + i) });
+                    for v in 0..V {
+                        let cv = unsafe { _mm256_loadu_ps(c.as_ptr().add(8 * v)) };
+                        acc[e][v] = _mm256_fmadd_ps(cv, xv, acc[e][v]);
                     }
                 }
-            }};
-        }
-        let mut d = 0;
-        while d + 4 <= dim {
-            step!(d, 0);
-            step!(d + 1, 1);
-            step!(d + 2, 2);
-            step!(d + 3, 3);
-            d += 4;
-        }
-        while d < dim {
-            step!(d, 0);
-            d += 1;
-        }
-        for v in 0..HALF {
-            let sum = _mm256_add_ps(
-                _mm256_add_ps(acc[0][v], acc[1][v]),
-                _mm256_add_ps(acc[2][v], acc[3][v]),
-            );
-            // SAFETY: off + 8 * v + 8 <= LANES = out.len().
-            unsafe { _mm256_storeu_ps(out.as_mut_ptr().add(off + 8 * v), sum) };
-        }
+            }
+            for e in 0..$nd {
+                for v in 0..V {
+                    unsafe { _mm256_storeu_ps(base.add(($d + e) * LANES + 8 * v), acc[e][v]) };
+                }
+            }
+        }};
+    }
+    let mut d = 0;
+    while d + 2 <= dim {
+        cols!(d, 2);
+        d += 2;
+    }
+    if d < dim {
+        cols!(d, 1);
     }
 }
 
-/// Unaligned load of 16 floats. A masked load: `_mm512_loadu_ps` goes through
-/// `ptr::read_unaligned`, whose debug checks make test builds 8× slower.
-///
-/// # Safety
-/// `p..p + 16` must be readable.
 #[cfg(target_feature = "avx512f")]
 #[inline(always)]
 unsafe fn load16(p: *const f32) -> __m512 {
@@ -241,97 +196,6 @@ pub(crate) fn dots_avx512<const F: usize, const NB: usize>(
     }
 }
 
-/// One online-SOM update of a block: m += h·(x − m) per node (h = 0 leaves a node
-/// bit-for-bit unchanged). Same operations as the version in [`super::portable`].
-#[cfg(target_feature = "avx512f")]
-#[target_feature(enable = "avx512f")]
-pub(crate) fn update_block_avx512(block: &mut [f32], h: &[f32; LANES], x: &[f32]) {
-    const V: usize = LANES / 16;
-    assert!(block.len() >= x.len() * LANES);
-    let mut hv = [_mm512_setzero_ps(); V];
-    for (v, hv) in hv.iter_mut().enumerate() {
-        // SAFETY: h has LANES = 16 * V floats.
-        *hv = unsafe { load16(h.as_ptr().add(16 * v)) };
-    }
-    let base = block.as_mut_ptr();
-    for (d, &xd) in x.iter().enumerate() {
-        let xv = _mm512_set1_ps(xd);
-        for (v, &hv) in hv.iter().enumerate() {
-            // SAFETY: d * LANES + 16 * v + 16 <= x.len() * LANES <= block.len() (asserted).
-            unsafe {
-                let p = base.add(d * LANES + 16 * v);
-                let m = load16(p);
-                store16(p, _mm512_fmadd_ps(hv, _mm512_sub_ps(xv, m), m));
-            }
-        }
-    }
-}
-
-/// [`update_block_avx512`] that also writes to `out` the dot products of the next sample `xn`
-/// with the updated vectors, in four partial sums over d mod 4 (so that the FMA chains
-/// do not bound the loop), added as (s0 + s1) + (s2 + s3). Same operations as the
-/// version in [`super::portable`].
-#[cfg(target_feature = "avx512f")]
-#[target_feature(enable = "avx512f")]
-pub(crate) fn update_dots_avx512(
-    block: &mut [f32],
-    h: &[f32; LANES],
-    x: &[f32],
-    xn: &[f32],
-    out: &mut [f32; LANES],
-) {
-    const V: usize = LANES / 16;
-    let dim = x.len();
-    assert!(block.len() >= dim * LANES && xn.len() == dim);
-    let mut hv = [_mm512_setzero_ps(); V];
-    for (v, hv) in hv.iter_mut().enumerate() {
-        // SAFETY: h has LANES = 16 * V floats.
-        *hv = unsafe { load16(h.as_ptr().add(16 * v)) };
-    }
-    let base = block.as_mut_ptr();
-    let mut acc = [[_mm512_setzero_ps(); V]; 4];
-    // A macro, not a closure: a closure would not inherit the target feature, and
-    // without inlining (opt-level < 3) every intrinsic in it becomes a call (8× slower).
-    // The partial sum index is a constant in each expansion, so `acc` stays in registers.
-    macro_rules! step {
-        ($d:expr, $r:expr) => {{
-            let d = $d;
-            let xv = _mm512_set1_ps(x[d]);
-            let nv = _mm512_set1_ps(xn[d]);
-            for v in 0..V {
-                // SAFETY: d * LANES + 16 * v + 16 <= dim * LANES <= block.len().
-                unsafe {
-                    let p = base.add(d * LANES + 16 * v);
-                    let m = load16(p);
-                    let m = _mm512_fmadd_ps(hv[v], _mm512_sub_ps(xv, m), m);
-                    store16(p, m);
-                    acc[$r][v] = _mm512_fmadd_ps(nv, m, acc[$r][v]);
-                }
-            }
-        }};
-    }
-    let mut d = 0;
-    while d + 4 <= dim {
-        step!(d, 0);
-        step!(d + 1, 1);
-        step!(d + 2, 2);
-        step!(d + 3, 3);
-        d += 4;
-    }
-    while d < dim {
-        step!(d, 0);
-        d += 1;
-    }
-    for v in 0..V {
-        let sum = _mm512_add_ps(
-            _mm512_add_ps(acc[0][v], acc[1][v]),
-            _mm512_add_ps(acc[2][v], acc[3][v]),
-        );
-        // SAFETY: out has LANES = 16 * V floats.
-        unsafe { store16(out.as_mut_ptr().add(16 * v), sum) };
-    }
-}
-
 /// The AVX2 + FMA kernels under the names [`super::kernels`] gives them.
 #[cfg(all(
     not(target_feature = "avx512f"),
@@ -340,6 +204,19 @@ pub(crate) fn update_dots_avx512(
 ))]
 pub(crate) mod avx2 {
     use super::LANES;
+
+    /// [`super::apply_avx2`].
+    #[inline]
+    pub(crate) fn apply(
+        block: &mut [f32],
+        a: &[f32; LANES],
+        coef: &[[f32; LANES]],
+        xt: &[f32],
+        x_stride: usize,
+    ) {
+        // SAFETY: as in `dots`.
+        unsafe { super::apply_avx2(block, a, coef, xt, x_stride) }
+    }
 
     /// [`super::dots_avx2`].
     #[inline]
@@ -353,32 +230,16 @@ pub(crate) mod avx2 {
         // every CPU running them has both.
         unsafe { super::dots_avx2::<F, NB>(blk, dim, xt, out) }
     }
-
-    /// [`super::update_block_avx2`].
-    #[inline]
-    pub(crate) fn update_block(block: &mut [f32], h: &[f32; LANES], x: &[f32]) {
-        // SAFETY: as in `dots`.
-        unsafe { super::update_block_avx2(block, h, x) }
-    }
-
-    /// [`super::update_dots_avx2`].
-    #[inline]
-    pub(crate) fn update_dots(
-        block: &mut [f32],
-        h: &[f32; LANES],
-        x: &[f32],
-        xn: &[f32],
-        out: &mut [f32; LANES],
-    ) {
-        // SAFETY: as in `dots`.
-        unsafe { super::update_dots_avx2(block, h, x, xn, out) }
-    }
 }
 
 /// The AVX-512 kernels under the names [`super::kernels`] gives them.
 #[cfg(target_feature = "avx512f")]
 pub(crate) mod avx512 {
     use super::LANES;
+
+    /// The portable [`apply`](crate::bmu::portable::apply), vectorised by the compiler: no
+    /// AVX-512 version is written, as there was no AVX-512 CPU to measure one on.
+    pub(crate) use crate::bmu::portable::apply;
 
     /// [`super::dots_avx512`].
     #[inline]
@@ -391,25 +252,5 @@ pub(crate) mod avx512 {
         // SAFETY: this module exists only in builds that target avx512f (its cfg), so every
         // CPU running them has it.
         unsafe { super::dots_avx512::<F, NB>(blk, dim, xt, out) }
-    }
-
-    /// [`super::update_block_avx512`].
-    #[inline]
-    pub(crate) fn update_block(block: &mut [f32], h: &[f32; LANES], x: &[f32]) {
-        // SAFETY: as in `dots`.
-        unsafe { super::update_block_avx512(block, h, x) }
-    }
-
-    /// [`super::update_dots_avx512`].
-    #[inline]
-    pub(crate) fn update_dots(
-        block: &mut [f32],
-        h: &[f32; LANES],
-        x: &[f32],
-        xn: &[f32],
-        out: &mut [f32; LANES],
-    ) {
-        // SAFETY: as in `dots`.
-        unsafe { super::update_dots_avx512(block, h, x, xn, out) }
     }
 }

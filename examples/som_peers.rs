@@ -323,24 +323,23 @@ fn bmu(dir: &Path) {
     std::fs::write(dir.join("bmu.json"), line.to_string()).unwrap();
 }
 
-/// CPU time of this process so far (all its threads, the rayon pools' included), from the
-/// per-thread run times in `/proc/self/task/*/schedstat` (nanoseconds; Linux only).
+/// CPU time of this process so far, of all its threads, those that have ended included
+/// (the online trainer's second thread ends with each training): user + system time from
+/// `/proc/self/stat`, in ticks of 1/100 s (Linux's fixed USER_HZ). The per-thread
+/// `schedstat` counted before missed the ended threads, so the online rows' CPU time was
+/// one thread's.
 fn cpu_s() -> f64 {
-    let mut ns = 0u64;
-    for task in std::fs::read_dir("/proc/self/task")
-        .into_iter()
-        .flatten()
-        .flatten()
-    {
-        if let Ok(s) = std::fs::read_to_string(task.path().join("schedstat")) {
-            ns += s
-                .split_whitespace()
-                .next()
-                .and_then(|v| v.parse().ok())
-                .unwrap_or(0);
-        }
-    }
-    ns as f64 * 1e-9
+    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    // The fields after the command name (which is in parentheses and may hold spaces).
+    let rest = stat.rsplit_once(')').map_or("", |(_, r)| r);
+    let field = |i: usize| -> f64 {
+        rest.split_whitespace()
+            .nth(i)
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(0.0)
+    };
+    // utime and stime are the 14th and 15th fields, the 12th and 13th after the name.
+    (field(11) + field(12)) / 100.0
 }
 
 fn median(xs: &[f64]) -> f64 {

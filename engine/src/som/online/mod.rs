@@ -1,0 +1,734 @@
+//! The paper's online SOM: every epoch visits all samples in a seeded shuffled order, finds
+//! each one's best node on the map as the samples before it left it, and moves the nodes
+//! around that node: m ← m + h·(x − m). With the paper's wide σ one update reads and writes
+//! most of the map, so updates are deferred and applied [`BATCH`] samples at a time in one
+//! pass over the map, as m ← a·m + Σᵢ cᵢ·xᵢ. The best nodes are still those of the
+//! sequential algorithm: each sample's dot products with the map, scored ahead, are carried
+//! through the updates of the samples before it ([`Chooser::choose`]).
+//!
+//! The work is split between two threads without one waiting for the other within a batch:
+//! the lead chooses the best nodes of batch k + 1 while both apply batch k to their own node
+//! blocks and score batch k + 2 on them (one barrier per batch). Every node sees the same
+//! operations in the same order whatever the number of threads, so the result is
+//! bit-identical.
+
+mod share;
+
+#[cfg(test)]
+use super::ONLINE_CUTOFF;
+use super::{SomError, SplitMix64, TrainConfig, alpha, gaussian_table};
+use crate::bmu::{Blocked, LANES, TILE, best_of, block_norms, fmadd, kernels};
+use share::{Board, Exchange, Side};
+
+/// Samples whose updates are applied in one pass over the map: the BMU kernel's register
+/// tile. More save passes over the map, but each sample's dot products are carried through
+/// the updates of the batch before and of the samples before it in its own, a cost that
+/// grows with the batch (12 were no faster than 6 on a Zen 3).
+const BATCH: usize = TILE;
+
+/// Blocks below which the map is trained by one thread: the barrier would cost more than
+/// the half of the work it saves.
+const SPLIT_MIN_BLOCKS: usize = 4;
+
+/// The lead thread, which also chooses the best nodes, applies every `LEAD_EVERY`-th block
+/// of the map, the other thread the rest.
+const LEAD_EVERY: usize = 4;
+
+/// What both threads need to know of an epoch: the rows in reach and the factors of every
+/// node around every row and column.
+struct Epoch {
+    reach: usize,
+    /// α·g(|row of n − q|) for every padded node n (zero for padding), around each row q
+    /// (`ny` rows of the padded node count).
+    rows: Vec<f32>,
+    /// g(|column of n − p|) for every padded node n (zero for padding), around each column p.
+    cols: Vec<f32>,
+}
+
+impl Epoch {
+    fn new(t: usize, cfg: &TrainConfig, cutoff: f32, n_pad: usize) -> Epoch {
+        let (nx, ny) = (cfg.nx, cfg.ny);
+        let a = alpha(t, cfg.epochs);
+        let g: Vec<f32> = gaussian_table(cfg.cooling.sigma(t, cfg.epochs, nx, ny), nx.max(ny))
+            .into_iter()
+            .map(|v| v as f32)
+            .collect();
+        // Rows farther than `reach` from the best node get factors below the cutoff.
+        let reach = g.iter().rposition(|&v| a * v >= cutoff).unwrap_or(0);
+        let mut rows = vec![0f32; ny * n_pad];
+        for (q, image) in rows.chunks_exact_mut(n_pad).enumerate() {
+            for (j, row) in image[..nx * ny].chunks_exact_mut(nx).enumerate() {
+                row.fill(a * g[j.abs_diff(q)]);
+            }
+        }
+        let mut cols = vec![0f32; nx * n_pad];
+        for (p, image) in cols.chunks_exact_mut(n_pad).enumerate() {
+            for row in image[..nx * ny].chunks_exact_mut(nx) {
+                for (c, v) in row.iter_mut().enumerate() {
+                    *v = g[c.abs_diff(p)];
+                }
+            }
+        }
+        Epoch { reach, rows, cols }
+    }
+
+    /// The update factors of the padded nodes of block `b` for best node (`p`, `q`): zero
+    /// below the cutoff.
+    #[inline(always)]
+    fn factors(&self, n_pad: usize, (p, q): (usize, usize), b: usize, cutoff: f32) -> [f32; LANES] {
+        let rows: &[f32; LANES] = self.rows[q * n_pad + b * LANES..][..LANES]
+            .try_into()
+            .unwrap();
+        let cols: &[f32; LANES] = self.cols[p * n_pad + b * LANES..][..LANES]
+            .try_into()
+            .unwrap();
+        std::array::from_fn(|k| {
+            let v = rows[k] * cols[k];
+            if v >= cutoff { v } else { 0.0 }
+        })
+    }
+}
+
+/// The map's blocks one thread applies the batches to, and scores samples on.
+struct Part<'a> {
+    xs: &'a [f32],
+    nx: usize,
+    cutoff: f32,
+    /// The padded node count of the whole map.
+    n_pad: usize,
+    /// The thread's blocks (local block `i` is the map's block `own[i]`).
+    bl: Blocked,
+    own: Vec<usize>,
+    /// The thread's index on the board.
+    me: usize,
+    /// The batch's samples, dimension-major (`xt[d * BATCH + i]`), for [`kernels::apply`].
+    xt: Vec<f32>,
+    /// Samples to score, dimension-major (`tiles[d * TILE + i]`), for [`kernels::dots`].
+    tiles: Vec<f32>,
+    /// a of each block (the factor of m in the batch's update).
+    keep: Vec<[f32; LANES]>,
+    /// c₀ … c_BATCH of each block (the factors of the samples).
+    coef: Vec<[f32; LANES]>,
+    /// Whether any node of the block moves in this batch.
+    moved: Vec<bool>,
+}
+
+impl<'a> Part<'a> {
+    /// Thread `me`'s part: the map's blocks `own` of the centred node-major `nodes`.
+    fn new(
+        xs: &'a [f32],
+        dim: usize,
+        cfg: &TrainConfig,
+        cutoff: f32,
+        nodes: &[f32],
+        (me, own): (usize, Vec<usize>),
+    ) -> Part<'a> {
+        let n_map = cfg.nx * cfg.ny;
+        let mut vectors = Vec::new();
+        for &b in &own {
+            vectors.extend_from_slice(&nodes[b * LANES * dim..((b + 1) * LANES).min(n_map) * dim]);
+        }
+        // Only the map's last block can be partial, and it is its part's last block.
+        let bl = Blocked::from_node_major(&vectors, dim, &vec![0f32; dim]);
+        let n_own = own.len();
+        Part {
+            xs,
+            nx: cfg.nx,
+            cutoff,
+            n_pad: n_map.div_ceil(LANES) * LANES,
+            bl,
+            own,
+            me,
+            xt: vec![0f32; dim * BATCH],
+            tiles: vec![0f32; dim * TILE],
+            keep: vec![[1.0; LANES]; n_own],
+            coef: vec![[0.0; LANES]; n_own * BATCH],
+            moved: vec![false; n_own],
+        }
+    }
+
+    /// The part's block `lb`.
+    fn block(&self, lb: usize) -> &[f32] {
+        let stride = self.bl.dim * LANES;
+        &self.bl.data[lb * stride..(lb + 1) * stride]
+    }
+
+    /// Puts the exact norms of the part's blocks on the board (the chooser's formula drifts
+    /// by rounding).
+    fn publish_norms(&self, board: &Board) {
+        for lb in 0..self.own.len() {
+            let mut n = block_norms(self.block(lb));
+            let real = (self.bl.n_nodes - lb * LANES).min(LANES);
+            n[real..].fill(f32::INFINITY);
+            // SAFETY: the norms row is read only after the next barrier, and was last read
+            // before the one before (`run`); each thread writes its own blocks.
+            unsafe { board.put(Board::NORMS, self.me, lb, &n) };
+        }
+    }
+
+    /// Lays out `batch` for [`kernels::dots`].
+    fn load_tiles(&mut self, batch: &[u32]) {
+        let dim = self.bl.dim;
+        self.tiles.fill(0.0);
+        for (i, &s) in batch.iter().enumerate() {
+            for (d, &v) in self.xs[s as usize * dim..][..dim].iter().enumerate() {
+                self.tiles[d * TILE + i] = v;
+            }
+        }
+    }
+
+    /// Scores the `n` samples in `tiles` on the part's block `lb`: their dot products go to
+    /// set `set` of the board.
+    fn score_block(&self, lb: usize, n: usize, board: &Board, set: usize) {
+        let mut out = [[[0f32; LANES]; 1]; TILE];
+        kernels::dots::<TILE, 1>(self.block(lb), self.bl.dim, &self.tiles, &mut out);
+        for (j, o) in out.iter().enumerate().take(n) {
+            // SAFETY: the set is read only after the next barrier, and was last read before
+            // the one before (`run`); each thread writes its own blocks.
+            unsafe { board.put(Board::dots_row(set, j), self.me, lb, &o[0]) };
+        }
+    }
+
+    /// Scores `batch` on all of the part's blocks, to set `set` of the board.
+    fn score(&mut self, batch: &[u32], set: usize, board: &Board) {
+        self.load_tiles(batch);
+        for lb in 0..self.own.len() {
+            self.score_block(lb, batch.len(), board, set);
+        }
+    }
+
+    /// Each block's update for a batch whose samples' best nodes are `bmus`: after
+    /// m ← (1 − hᵢ)·m + hᵢ·xᵢ for i = 0 … r − 1, m = a·m + Σᵢ cᵢ·xᵢ with a = Πᵢ(1 − hᵢ) and
+    /// cᵢ = hᵢ·Π_{l>i}(1 − h_l). The factors h are the chooser's, from the same images.
+    fn coefficients(&mut self, bmus: &[u32], e: &Epoch) {
+        let (nx, n_pad, cutoff) = (self.nx, self.n_pad, self.cutoff);
+        for (lb, &b) in self.own.iter().enumerate() {
+            let mut p = [1f32; LANES];
+            let mut moved = false;
+            for (i, &bmu) in bmus.iter().enumerate().rev() {
+                let at = (bmu as usize % nx, bmu as usize / nx);
+                let h = e.factors(n_pad, at, b, cutoff);
+                moved |= h.iter().any(|&v| v > 0.0);
+                self.coef[lb * BATCH + i] = std::array::from_fn(|k| h[k] * p[k]);
+                p = std::array::from_fn(|k| p[k] * (1.0 - h[k]));
+            }
+            self.keep[lb] = p;
+            self.moved[lb] = moved;
+        }
+    }
+
+    /// Applies `batch` to the part's blocks; with `ahead` (samples and set), scores those
+    /// samples on each block once it is updated.
+    fn apply(&mut self, batch: &[u32], ahead: Option<(&[u32], usize)>, board: &Board) {
+        let dim = self.bl.dim;
+        for (i, &s) in batch.iter().enumerate() {
+            for (d, &v) in self.xs[s as usize * dim..][..dim].iter().enumerate() {
+                self.xt[d * BATCH + i] = v;
+            }
+        }
+        if let Some((samples, set)) = ahead {
+            self.load_tiles(samples);
+            let first = Board::dots_row(set, 0);
+            board.prepare(first..first + samples.len(), self.me, self.own.len());
+        }
+        let (r, stride) = (batch.len(), dim * LANES);
+        for lb in 0..self.own.len() {
+            if self.moved[lb] {
+                let block = &mut self.bl.data[lb * stride..(lb + 1) * stride];
+                let coef = &self.coef[lb * BATCH..lb * BATCH + r];
+                kernels::apply(block, &self.keep[lb], coef, &self.xt, BATCH);
+            }
+            if let Some((samples, set)) = ahead {
+                self.score_block(lb, samples.len(), board, set);
+            }
+        }
+    }
+}
+
+/// The lead thread's choice of each batch's best nodes, over the whole map, without
+/// touching the model vectors.
+struct Chooser<'a> {
+    xs: &'a [f32],
+    /// ‖x‖² of every sample.
+    xx: &'a [f32],
+    dim: usize,
+    nx: usize,
+    ny: usize,
+    cutoff: f32,
+    /// ‖m‖² of every padded node (+∞ for padding), updated by formula between the exact
+    /// values the board brings at the start of each epoch.
+    norms: Vec<f32>,
+    /// x·m of each sample of the batch with every padded node (a row per sample).
+    dots: Vec<f32>,
+    /// The update factors of each sample of the last two batches (by parity) per padded
+    /// node (a row per sample, valid over the sample's span).
+    h: [Vec<f32>; 2],
+    /// The nodes where each row of `h` is valid: the sample's rows in reach.
+    spans: [[(usize, usize); BATCH]; 2],
+}
+
+impl<'a> Chooser<'a> {
+    fn new(
+        xs: &'a [f32],
+        xx: &'a [f32],
+        dim: usize,
+        cfg: &TrainConfig,
+        cutoff: f32,
+    ) -> Chooser<'a> {
+        let n_pad = (cfg.nx * cfg.ny).div_ceil(LANES) * LANES;
+        Chooser {
+            xs,
+            xx,
+            dim,
+            nx: cfg.nx,
+            ny: cfg.ny,
+            cutoff,
+            norms: vec![f32::INFINITY; n_pad],
+            dots: vec![0f32; BATCH * n_pad],
+            h: [vec![0f32; BATCH * n_pad], vec![0f32; BATCH * n_pad]],
+            spans: [[(0, 0); BATCH]; 2],
+        }
+    }
+
+    fn sample(&self, s: u32) -> &'a [f32] {
+        &self.xs[s as usize * self.dim..(s as usize + 1) * self.dim]
+    }
+
+    /// Takes the norms of the whole map from the board.
+    fn read_norms(&mut self, board: &Board) {
+        // SAFETY: the row is written again only at the end of the next epoch, after barriers
+        // that the other thread passes only once this one is done here (`run`).
+        unsafe { board.read(Board::NORMS, &mut self.norms) };
+    }
+
+    /// The best node of each sample of batch `k`, and its update factors. The batch's dot
+    /// products come from set k mod 2 of the board, scored on the map before batch k − 1
+    /// (`prev`; for the epoch's first batch, on the map as it is). Sample i's update
+    /// m' = (1 − h)·m + h·xᵢ turns a later sample's dot product into
+    /// x·m' = (1 − h)·x·m + h·x·xᵢ and the norm into
+    /// ‖m'‖² = (1 − h)²‖m‖² + 2h(1 − h)·xᵢ·m + h²‖xᵢ‖², so that each sample is scored on the
+    /// map as the samples before it left it (exact in real arithmetic): the dot products are
+    /// carried through batch k − 1's updates, then through those of the samples before it in
+    /// batch k.
+    fn choose(
+        &mut self,
+        k: usize,
+        batch: &[u32],
+        prev: Option<&[u32]>,
+        board: &Board,
+        e: &Epoch,
+    ) -> [u32; LANES] {
+        let n_pad = self.norms.len();
+        let (cur, old) = (k % 2, 1 - k % 2);
+        let r = batch.len();
+        for j in 0..r {
+            // SAFETY: the set is written again only after the next barrier (`run`).
+            unsafe {
+                board.read(
+                    Board::dots_row(cur, j),
+                    &mut self.dots[j * n_pad..(j + 1) * n_pad],
+                )
+            };
+        }
+        if let Some(prev) = prev {
+            for (j, d) in self.dots.chunks_exact_mut(n_pad).take(r).enumerate() {
+                let xj = &self.xs[batch[j] as usize * self.dim..][..self.dim];
+                for (i, &s) in prev.iter().enumerate() {
+                    let g = dot(xj, &self.xs[s as usize * self.dim..][..self.dim]);
+                    let (lo, hi) = self.spans[old][i];
+                    carry(
+                        &mut d[lo..hi],
+                        &self.h[old][i * n_pad + lo..i * n_pad + hi],
+                        g,
+                    );
+                }
+            }
+        }
+        let mut gram = [[0f32; BATCH]; BATCH];
+        for j in 1..r {
+            for i in 0..j {
+                gram[j][i] = dot(self.sample(batch[j]), self.sample(batch[i]));
+            }
+        }
+        let mut bmus = [0u32; LANES];
+        for (i, &s) in batch.iter().enumerate() {
+            let bmu = best_of(&self.norms, &self.dots[i * n_pad..(i + 1) * n_pad]);
+            bmus[i] = bmu;
+            let (lo, hi) = self.factors(cur, i, bmu as usize, e);
+            let h = &self.h[cur][i * n_pad + lo..i * n_pad + hi];
+            let (done, later) = self.dots.split_at_mut((i + 1) * n_pad);
+            let xx = self.xx[s as usize];
+            let di = &done[i * n_pad + lo..i * n_pad + hi];
+            for ((n, &h), &d) in self.norms[lo..hi].iter_mut().zip(h).zip(di) {
+                let c = 1.0 - h;
+                *n = fmadd(c * c, *n, fmadd(2.0 * h * c, d, h * h * xx));
+            }
+            for (dj, g) in later.chunks_exact_mut(n_pad).zip(&gram[i + 1..r]) {
+                carry(&mut dj[lo..hi], h, g[i]);
+            }
+        }
+        bmus
+    }
+
+    /// Writes the factors h = α·g(row distance)·g(column distance) around `bmu` of sample
+    /// `i` of a batch of parity `cur` (zero below the cutoff) to its row of `h`, over the
+    /// rows in reach widened to whole vectors of 8 (the nodes added lie in rows out of reach,
+    /// so their factors are zero); returns those nodes.
+    fn factors(&mut self, cur: usize, i: usize, bmu: usize, e: &Epoch) -> (usize, usize) {
+        let (nx, n_pad) = (self.nx, self.norms.len());
+        let (p, q) = (bmu % nx, bmu / nx);
+        let (j_lo, j_hi) = (q.saturating_sub(e.reach), (q + e.reach + 1).min(self.ny));
+        let (lo, hi) = (
+            j_lo * nx / 8 * 8,
+            (j_hi * nx).next_multiple_of(8).min(n_pad),
+        );
+        let rows = e.rows[q * n_pad + lo..q * n_pad + hi].as_chunks::<8>().0;
+        let cols = e.cols[p * n_pad + lo..p * n_pad + hi].as_chunks::<8>().0;
+        let h = self.h[cur][i * n_pad + lo..i * n_pad + hi]
+            .as_chunks_mut::<8>()
+            .0;
+        for ((h, r), c) in h.iter_mut().zip(rows).zip(cols) {
+            *h = cut(std::array::from_fn(|k| r[k] * c[k]), self.cutoff);
+        }
+        self.spans[cur][i] = (lo, hi);
+        (lo, hi)
+    }
+}
+
+/// Carries dot products `d` with the map through one update with factors `h` by a sample
+/// whose dot product with theirs is `g`: d ← (1 − h)·d + h·g.
+#[inline(always)]
+fn carry(d: &mut [f32], h: &[f32], g: f32) {
+    for (v, &h) in d.iter_mut().zip(h) {
+        *v = fmadd(1.0 - h, *v, h * g);
+    }
+}
+
+/// `v` with the values below `cutoff` set to zero.
+#[inline(always)]
+fn cut(v: [f32; 8], cutoff: f32) -> [f32; 8] {
+    v.map(|v| if v >= cutoff { v } else { 0.0 })
+}
+
+/// x·y in eight partial sums (so that it vectorises).
+fn dot(x: &[f32], y: &[f32]) -> f32 {
+    let (xc, xr) = x.as_chunks::<8>();
+    let (yc, yr) = y.as_chunks::<8>();
+    let mut acc = [0f32; 8];
+    for (a, b) in xc.iter().zip(yc) {
+        for k in 0..8 {
+            acc[k] = fmadd(a[k], b[k], acc[k]);
+        }
+    }
+    let mut s = acc.iter().sum::<f32>();
+    for (a, b) in xr.iter().zip(yr) {
+        s = fmadd(*a, *b, s);
+    }
+    s
+}
+
+/// Runs every epoch on `part`, choosing the best nodes too if it has the `chooser` (the
+/// lead thread). `sync` is the barrier between the threads (true alone; false when the
+/// other has left); `epoch_done(t)` is asked after every epoch, in place of the barrier,
+/// whether to go on.
+///
+/// Step k of an epoch: the lead chooses batch k + 1 (from the dot products scored on the
+/// map before batch k, and batch k's factors), while both threads apply batch k (whose best
+/// nodes the lead put on the board in step k − 1) to their blocks and score batch k + 2 on
+/// them; then the barrier. The board's protocol: each value is written by one thread, read
+/// only after the barrier that follows, and written again only after the next barrier, which
+/// the readers pass only once they are done with it (sets and best nodes alternate by the
+/// batch's parity).
+fn run(
+    part: &mut Part,
+    mut chooser: Option<&mut Chooser>,
+    board: &Board,
+    cfg: &TrainConfig,
+    sync: &mut dyn FnMut() -> bool,
+    epoch_done: &mut dyn FnMut(usize) -> bool,
+) -> Result<(), SomError> {
+    let n = part.xs.len() / part.bl.dim;
+    let mut order: Vec<u32> = (0..n as u32).collect();
+    let mut rng = SplitMix64::new(cfg.seed);
+    let n_batches = n.div_ceil(BATCH);
+    // The positions in `order` of the epoch's batch k.
+    let batch = |k: usize| k * BATCH..((k + 1) * BATCH).min(n);
+    let mut barrier = || {
+        if sync() {
+            Ok(())
+        } else {
+            Err(SomError::Cancelled)
+        }
+    };
+    part.publish_norms(board);
+    barrier()?;
+    if let Some(c) = chooser.as_deref_mut() {
+        c.read_norms(board);
+    }
+    for t in 0..cfg.epochs {
+        for i in (1..n).rev() {
+            order.swap(i, rng.below(i + 1));
+        }
+        let e = Epoch::new(t, cfg, part.cutoff, part.n_pad);
+        for k in 0..n_batches.min(2) {
+            part.score(&order[batch(k)], k, board);
+        }
+        barrier()?;
+        if let Some(c) = chooser.as_deref_mut() {
+            let bmus = c.choose(0, &order[batch(0)], None, board, &e);
+            // SAFETY: read by the other thread only after the next barrier.
+            unsafe { board.put(Board::bmus_row(0), 0, 0, &bmus.map(f32::from_bits)) };
+        }
+        for k in 0..n_batches {
+            barrier()?;
+            if let Some(c) = chooser.as_deref_mut().filter(|_| k + 1 < n_batches) {
+                let prev = &order[batch(k)];
+                let bmus = c.choose(k + 1, &order[batch(k + 1)], Some(prev), board, &e);
+                // SAFETY: read only after the next barrier; the other thread read the
+                // previous values of this row before the last one.
+                unsafe {
+                    board.put(
+                        Board::bmus_row((k + 1) % 2),
+                        0,
+                        0,
+                        &bmus.map(f32::from_bits),
+                    )
+                };
+            }
+            let range = batch(k);
+            // SAFETY: written again only after the next barrier.
+            let bmus = unsafe { board.get(Board::bmus_row(k % 2), 0, 0) }.map(f32::to_bits);
+            part.coefficients(&bmus[..range.len()], &e);
+            let ahead = (k + 2 < n_batches).then(|| (&order[batch(k + 2)], k % 2));
+            part.apply(&order[range], ahead, board);
+        }
+        part.publish_norms(board);
+        if !epoch_done(t) {
+            return Err(SomError::Cancelled);
+        }
+        if let Some(c) = chooser.as_deref_mut() {
+            c.read_norms(board);
+        }
+    }
+    Ok(())
+}
+
+/// The paper's online trainer on centred samples `xs` from centred `init` (node-major);
+/// returns the trained model vectors, node-major, with `mean` added back.
+pub(super) fn train_online(
+    xs: &[f32],
+    dim: usize,
+    cfg: &TrainConfig,
+    init: &[f32],
+    mean: &[f32],
+    cutoff: f32,
+    progress: &mut dyn FnMut(usize, usize) -> bool,
+) -> Result<Vec<f32>, SomError> {
+    let xx: Vec<f32> = xs.chunks_exact(dim).map(|x| dot(x, x)).collect();
+    let n_blocks = (cfg.nx * cfg.ny).div_ceil(LANES);
+    let two = rayon::current_num_threads() >= 2 && n_blocks >= SPLIT_MIN_BLOCKS;
+    let owners: Vec<Vec<usize>> = if two {
+        let (lead, rest) = (0..n_blocks).partition(|b| b % LEAD_EVERY == 0);
+        vec![lead, rest]
+    } else {
+        vec![(0..n_blocks).collect()]
+    };
+    let board = Board::new(&owners);
+    let mut parts: Vec<Part> = owners
+        .into_iter()
+        .enumerate()
+        .map(|(me, own)| Part::new(xs, dim, cfg, cutoff, init, (me, own)))
+        .collect();
+    let mut chooser = Chooser::new(xs, &xx, dim, cfg, cutoff);
+    let mut done = |t: usize| progress(t + 1, cfg.epochs);
+    if let [part] = parts.as_mut_slice() {
+        run(
+            part,
+            Some(&mut chooser),
+            &board,
+            cfg,
+            &mut || true,
+            &mut done,
+        )?;
+    } else {
+        let exchange = Exchange::new();
+        let (first, second) = parts.split_at_mut(1);
+        std::thread::scope(|scope| -> Result<(), SomError> {
+            let board = &board;
+            let helper = scope.spawn(|| {
+                let side = Side::new(&exchange, 1);
+                let mut sync = || side.swap(0).is_some();
+                // The epoch's last barrier carries whether the lead goes on.
+                let mut epoch_done = |_| side.swap(0).is_some_and(|go| go == 1);
+                run(&mut second[0], None, board, cfg, &mut sync, &mut epoch_done)
+            });
+            let side = Side::new(&exchange, 0);
+            let mut sync = || side.swap(0).is_some();
+            let mut epoch_done = |t| {
+                let go = done(t);
+                side.swap(u64::from(go)).is_some() && go
+            };
+            let result = run(
+                &mut first[0],
+                Some(&mut chooser),
+                board,
+                cfg,
+                &mut sync,
+                &mut epoch_done,
+            );
+            drop(side);
+            let other = helper.join().unwrap_or(Err(SomError::Cancelled));
+            result.and(other)
+        })?;
+    }
+    let n_map = cfg.nx * cfg.ny;
+    let mut nodes = vec![0f32; n_map * dim];
+    for part in &parts {
+        let own = part.bl.to_node_major(mean);
+        for (i, v) in own.chunks_exact(dim).enumerate() {
+            let n = part.own[i / LANES] * LANES + i % LANES;
+            nodes[n * dim..(n + 1) * dim].copy_from_slice(v);
+        }
+    }
+    Ok(nodes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::som::{Cooling, Init, Trainer};
+
+    /// Values in [-2, 2) from a seeded generator.
+    fn values(n: usize, seed: u64) -> Vec<f32> {
+        let mut rng = SplitMix64::new(seed);
+        (0..n)
+            .map(|_| (rng.below(1 << 20) as f32 / (1 << 18) as f32) - 2.0)
+            .collect()
+    }
+
+    /// Factors in [0, 0.9), a fifth of them exactly 0.
+    fn factors(seed: u64) -> [f32; LANES] {
+        let v = values(LANES, seed);
+        std::array::from_fn(|k| {
+            if k % 5 == 0 {
+                0.0
+            } else {
+                (v[k] + 2.0) * 0.225
+            }
+        })
+    }
+
+    #[test]
+    fn the_apply_kernel_matches_the_portable_one_bit_for_bit() {
+        for dim in [1usize, 2, 3, 7, 57, 61] {
+            for r in [1, 2, BATCH - 1, BATCH] {
+                let data = values(dim * LANES, dim as u64);
+                let a = factors(1);
+                let coef: Vec<[f32; LANES]> = (0..r).map(|i| factors(10 + i as u64)).collect();
+                let xt = values(dim * BATCH, 99);
+                let mut got = data.clone();
+                kernels::apply(&mut got, &a, &coef, &xt, BATCH);
+                let mut want = data.clone();
+                crate::bmu::portable::apply(&mut want, &a, &coef, &xt, BATCH);
+                assert!(
+                    got.iter()
+                        .zip(&want)
+                        .all(|(g, w)| g.to_bits() == w.to_bits()),
+                    "dim {dim}, {r} samples"
+                );
+            }
+        }
+    }
+
+    /// The paper's online SOM as written, one sample at a time in f64, with the trainer's
+    /// order, schedule and cutoff.
+    fn sequential(
+        xs: &[f32],
+        dim: usize,
+        cfg: &TrainConfig,
+        init: &[f32],
+        cutoff: f32,
+    ) -> Vec<f64> {
+        let n = xs.len() / dim;
+        let mut m: Vec<f64> = init.iter().map(|&v| f64::from(v)).collect();
+        let mut order: Vec<u32> = (0..n as u32).collect();
+        let mut rng = SplitMix64::new(cfg.seed);
+        for t in 0..cfg.epochs {
+            for i in (1..n).rev() {
+                order.swap(i, rng.below(i + 1));
+            }
+            let a = alpha(t, cfg.epochs);
+            let sigma = cfg.cooling.sigma(t, cfg.epochs, cfg.nx, cfg.ny);
+            let g: Vec<f32> = gaussian_table(sigma, cfg.nx.max(cfg.ny))
+                .into_iter()
+                .map(|v| v as f32)
+                .collect();
+            for &s in &order {
+                let x = &xs[s as usize * dim..(s as usize + 1) * dim];
+                let d2 = |v: &[f64]| -> f64 {
+                    v.iter()
+                        .zip(x)
+                        .map(|(m, &x)| (m - f64::from(x)).powi(2))
+                        .sum()
+                };
+                let bmu = (0..cfg.nx * cfg.ny)
+                    .min_by(|&i, &j| d2(&m[i * dim..][..dim]).total_cmp(&d2(&m[j * dim..][..dim])))
+                    .unwrap();
+                let (p, q) = (bmu % cfg.nx, bmu / cfg.nx);
+                for (node, v) in m.chunks_exact_mut(dim).enumerate() {
+                    let h = a * g[(node / cfg.nx).abs_diff(q)] * g[(node % cfg.nx).abs_diff(p)];
+                    if h >= cutoff {
+                        for (v, &x) in v.iter_mut().zip(x) {
+                            *v += f64::from(h) * (f64::from(x) - *v);
+                        }
+                    }
+                }
+            }
+        }
+        m
+    }
+
+    /// The trainer, with its deferred updates and carried dot products, on one and two
+    /// threads, ends where the plain sequential algorithm does: on a map of 5 blocks split
+    /// inside a row, over epochs where the neighbourhood narrows to a few rows.
+    #[test]
+    fn the_trainer_follows_the_sequential_algorithm() {
+        let (dim, n) = (6, 60);
+        let xs = values(n * dim, 8);
+        let cfg = TrainConfig {
+            nx: 13,
+            ny: 11,
+            epochs: 12,
+            trainer: Trainer::Online,
+            cooling: Cooling::Linear,
+            init: Init::Pca,
+            seed: 3,
+        };
+        let init = values(cfg.nx * cfg.ny * dim, 9);
+        let want = sequential(&xs, dim, &cfg, &init, ONLINE_CUTOFF);
+        for threads in [1, 2] {
+            let got = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| {
+                    train_online(
+                        &xs,
+                        dim,
+                        &cfg,
+                        &init,
+                        &vec![0.0; dim],
+                        ONLINE_CUTOFF,
+                        &mut |_, _| true,
+                    )
+                })
+                .unwrap();
+            let worst = got
+                .iter()
+                .zip(&want)
+                .map(|(&g, &w)| (f64::from(g) - w).abs())
+                .fold(0.0, f64::max);
+            assert!(worst < 1e-4, "{threads} threads: worst difference {worst}");
+        }
+    }
+}

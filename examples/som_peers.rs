@@ -149,12 +149,17 @@ fn export(dir: &Path) {
     println!("{meta}");
 }
 
-fn train(dir: &Path) {
-    let repeats: usize = std::env::var("PEERS_REPEATS")
+/// Runs per timing: `PEERS_REPEATS`, default 3.
+fn repeats() -> usize {
+    std::env::var("PEERS_REPEATS")
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(3)
-        .max(1);
+        .max(1)
+}
+
+fn train(dir: &Path) {
+    let repeats = repeats();
     let mut log = std::fs::File::create(dir.join("motionmap.jsonl")).expect("motionmap.jsonl");
     let one_thread = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
@@ -237,11 +242,7 @@ fn train(dir: &Path) {
 /// The online trainer on the paper workload, each run's wall time and QE, on two threads then
 /// one.
 fn online(dir: &Path) {
-    let repeats: usize = std::env::var("PEERS_REPEATS")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(3)
-        .max(1);
+    let repeats = repeats();
     let w = &WORKLOADS[0];
     let (shape, data) = read_npy(&dir.join(w.data));
     let cfg = TrainConfig {
@@ -271,11 +272,7 @@ fn online(dir: &Path) {
 /// The BMU kernel on the shared frames (repeated to [`BMU_FRAMES`]) and the trained paper
 /// map, timed; the arrays go to `dir` for numpy to map the same frames.
 fn bmu(dir: &Path) {
-    let repeats: usize = std::env::var("PEERS_REPEATS")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(3)
-        .max(1);
+    let repeats = repeats();
     let (shape, frames) = read_npy(&dir.join("frames.npy"));
     let dim = shape[1];
     let frames: Vec<f32> = frames

@@ -640,6 +640,89 @@ mod tests {
         }
     }
 
+    /// What the lead chooses from carried dot products is what it would find on the updated
+    /// map: after batch 0 is applied and batch 1 chosen, each of batch 1's dot products (carried
+    /// through batch 0's updates and the earlier samples of batch 1) and each best node match
+    /// those of the map updated one sample at a time in f64.
+    #[test]
+    fn carried_dot_products_are_those_of_the_updated_map() {
+        let (dim, nx, ny) = (5, 8, 5);
+        let cfg = TrainConfig {
+            nx,
+            ny,
+            epochs: 4,
+            trainer: Trainer::Online,
+            cooling: Cooling::Linear,
+            init: Init::Pca,
+            seed: 0,
+        };
+        let xs = values(2 * BATCH * dim, 1);
+        let xx: Vec<f32> = xs.chunks_exact(dim).map(|x| dot(x, x)).collect();
+        let init = values(nx * ny * dim, 2);
+        let n_pad = (nx * ny).div_ceil(LANES) * LANES;
+        let owners = vec![(0..n_pad / LANES).collect::<Vec<_>>()];
+        let board = Board::new(&owners);
+        let mut part = Part::new(&xs, dim, &cfg, 0.0, &init, (0, owners[0].clone()));
+        let mut lead = Chooser::new(&xs, &xx, dim, &cfg, 0.0);
+        part.publish_norms(&board);
+        lead.read_norms(&board);
+        let e = Epoch::new(1, &cfg, 0.0, n_pad);
+        let (b0, b1): (Vec<u32>, Vec<u32>) = (
+            (0..BATCH as u32).collect(),
+            (BATCH as u32..2 * BATCH as u32).collect(),
+        );
+        part.score(&b0, 0, &board);
+        part.score(&b1, 1, &board);
+        let bmus0 = lead.choose(0, &b0, None, &board, &e);
+        part.coefficients(&bmus0[..BATCH], &e);
+        part.apply(&b0, None, &board);
+        let bmus1 = lead.choose(1, &b1, Some(&b0), &board, &e);
+
+        let mut m: Vec<f64> = init.iter().map(|&v| f64::from(v)).collect();
+        let update = |m: &mut Vec<f64>, s: u32, bmu: u32| {
+            let x = &xs[s as usize * dim..][..dim];
+            let at = (bmu as usize % nx, bmu as usize / nx);
+            for (b, block) in m.chunks_mut(LANES * dim).enumerate() {
+                let h = e.factors(n_pad, at, b, 0.0);
+                for (k, v) in block.chunks_exact_mut(dim).enumerate() {
+                    for (v, &x) in v.iter_mut().zip(x) {
+                        *v += f64::from(h[k]) * (f64::from(x) - *v);
+                    }
+                }
+            }
+        };
+        for (&s, &bmu) in b0.iter().zip(&bmus0) {
+            update(&mut m, s, bmu);
+        }
+        for (j, (&s, &bmu)) in b1.iter().zip(&bmus1).enumerate() {
+            let x = &xs[s as usize * dim..][..dim];
+            let d2 = |n: usize| -> f64 {
+                m[n * dim..][..dim]
+                    .iter()
+                    .zip(x)
+                    .map(|(m, &x)| (m - f64::from(x)).powi(2))
+                    .sum()
+            };
+            let best = (0..nx * ny)
+                .min_by(|&a, &b| d2(a).total_cmp(&d2(b)))
+                .unwrap();
+            assert_eq!(bmu as usize, best, "sample {j} of batch 1");
+            for n in 0..nx * ny {
+                let want: f64 = m[n * dim..][..dim]
+                    .iter()
+                    .zip(x)
+                    .map(|(m, &x)| m * f64::from(x))
+                    .sum();
+                let got = f64::from(lead.dots[j * n_pad + n]);
+                assert!(
+                    (got - want).abs() < 1e-4 * (1.0 + want.abs()),
+                    "sample {j}, node {n}: {got} against {want}"
+                );
+            }
+            update(&mut m, s, bmu);
+        }
+    }
+
     /// The paper's online SOM as written, one sample at a time in f64, with the trainer's
     /// order, schedule and cutoff.
     fn sequential(

@@ -35,7 +35,8 @@ const SPLIT_MIN_BLOCKS: usize = 4;
 const LEAD_EVERY: usize = 4;
 
 /// What both threads need to know of an epoch: the rows in reach and the factors of every
-/// node around every row and column.
+/// node around every row and column ((nx + ny) × the padded node count floats per thread,
+/// rebuilt each epoch: 75 KB for the paper's 21 × 21 map, 1.3 MB for 55 × 55).
 struct Epoch {
     reach: usize,
     /// α·g(|row of n − q|) for every padded node n (zero for padding), around each row q

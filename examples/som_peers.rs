@@ -48,6 +48,22 @@ struct Workload {
     epochs: usize,
 }
 
+impl Workload {
+    /// The training of this workload with `trainer` from `init`: the paper's linear schedules,
+    /// seed 0.
+    fn config(&self, trainer: Trainer, init: Init) -> TrainConfig {
+        TrainConfig {
+            nx: self.nx,
+            ny: self.ny,
+            epochs: self.epochs,
+            trainer,
+            cooling: Cooling::Linear,
+            init,
+            seed: 0,
+        }
+    }
+}
+
 const WORKLOADS: [Workload; 2] = [
     // The paper's: the selected samples, 21 × 21, 1000 epochs.
     Workload {
@@ -181,15 +197,7 @@ fn train(dir: &Path) {
             jobs.push(("online-zero", Trainer::Online, Init::Zero, None));
         }
         for (label, trainer, init, threads) in jobs {
-            let cfg = TrainConfig {
-                nx: w.nx,
-                ny: w.ny,
-                epochs: w.epochs,
-                trainer,
-                cooling: Cooling::Linear,
-                init,
-                seed: 0,
-            };
+            let cfg = w.config(trainer, init);
             let run = || {
                 let (t, c) = (Instant::now(), cpu_s());
                 let m = som::train(&data, dim, &cfg, &mut |_, _| true).expect("train");
@@ -245,15 +253,7 @@ fn online(dir: &Path) {
     let repeats = repeats();
     let w = &WORKLOADS[0];
     let (shape, data) = read_npy(&dir.join(w.data));
-    let cfg = TrainConfig {
-        nx: w.nx,
-        ny: w.ny,
-        epochs: w.epochs,
-        trainer: Trainer::Online,
-        cooling: Cooling::Linear,
-        init: Init::Pca,
-        seed: 0,
-    };
+    let cfg = w.config(Trainer::Online, Init::Pca);
     for threads in [2, 1] {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)

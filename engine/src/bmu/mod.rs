@@ -59,8 +59,8 @@ pub(crate) struct Blocked {
     pub(crate) n_nodes: usize,
     pub(crate) n_blocks: usize,
     pub(crate) data: Aligned,
-    /// ‖m‖² per padded node (+∞ for padding): [`block_norms`] of `data`, except that the
-    /// online trainer updates them by formula between its once-per-epoch refreshes.
+    /// ‖m‖² per padded node (+∞ for padding): [`block_norms`] of `data` as of the last
+    /// [`refresh_norms`](Self::refresh_norms) of each block.
     pub(crate) norms: Vec<f32>,
 }
 
@@ -183,25 +183,32 @@ impl Blocked {
 
     /// Recomputes the norms of block `b` from `data` (padding keeps +∞).
     pub(crate) fn refresh_norms(&mut self, b: usize) {
-        let stride = self.dim * LANES;
-        let acc = block_norms(&self.data[b * stride..(b + 1) * stride]);
-        self.store_norms(b, &acc);
-    }
-
-    /// Stores norms computed for block `b` (padding lanes are left at +∞).
-    #[inline]
-    pub(crate) fn store_norms(&mut self, b: usize, acc: &[f32; LANES]) {
+        let acc = block_norms(self.block(b));
         let real = (self.n_nodes - b * LANES).min(LANES);
         let dst: &mut [f32; LANES] = (&mut self.norms[b * LANES..(b + 1) * LANES])
             .try_into()
             .unwrap();
         if real == LANES {
-            // A fixed-size copy: a variable-length one is a libc call (measured: 13 % of
-            // the online trainer).
-            *dst = *acc;
+            // A fixed-size copy: a variable-length one is a libc call (measured: 13 % of the
+            // online trainer when it refreshed norms this way per sample).
+            *dst = acc;
         } else {
             dst[..real].copy_from_slice(&acc[..real]);
         }
+    }
+
+    /// The vectors of block `b` (`dim × LANES` floats, dimension-major).
+    #[inline(always)]
+    pub(crate) fn block(&self, b: usize) -> &[f32] {
+        let stride = self.dim * LANES;
+        &self.data[b * stride..(b + 1) * stride]
+    }
+
+    /// [`block`](Self::block), to write.
+    #[inline(always)]
+    pub(crate) fn block_mut(&mut self, b: usize) -> &mut [f32] {
+        let stride = self.dim * LANES;
+        &mut self.data[b * stride..(b + 1) * stride]
     }
 
     /// The model vectors back in node-major order, each plus `center`.
@@ -221,7 +228,7 @@ impl Blocked {
     /// in `xt` (`xt[d * F + f]`). Each is one fused multiply-add chain over d in increasing
     /// order, whatever `F` and `NB` are, so every path gives bit-identical scores.
     #[inline(always)]
-    fn dots<const F: usize, const NB: usize>(
+    pub(crate) fn dots<const F: usize, const NB: usize>(
         &self,
         b0: usize,
         xt: &[f32],
@@ -235,7 +242,7 @@ impl Blocked {
 
     /// The norms of block `b`.
     #[inline(always)]
-    fn block_norm(&self, b: usize) -> &[f32; LANES] {
+    pub(crate) fn block_norm(&self, b: usize) -> &[f32; LANES] {
         self.norms[b * LANES..(b + 1) * LANES].try_into().unwrap()
     }
 
@@ -369,32 +376,16 @@ pub(crate) mod portable;
 pub(crate) mod simd;
 
 /// The best node of a frame from the norms and the frame's dot products x·m of every padded
-/// node (as many of each, a multiple of 8): the smallest score ‖m‖² − 2x·m, then the first
-/// node with it (the node [`Blocked::argmin1`] picks from the same values); node 0 when no
-/// score is comparable. Two vectorised passes: the minimum, then its first position.
+/// node (as many of each, whole blocks): the smallest score ‖m‖² − 2x·m, then the first node
+/// with it, by the same [`BlockMin`] as [`Blocked::argmin1`]; node 0 when no score is
+/// comparable.
 pub(crate) fn best_of(norms: &[f32], dots: &[f32]) -> u32 {
-    let score = |n: f32, d: f32| n - 2.0 * d;
-    let (nc, dc) = (norms.as_chunks::<8>().0, dots.as_chunks::<8>().0);
-    let mut m = [f32::INFINITY; 8];
-    for (n, d) in nc.iter().zip(dc) {
-        for k in 0..8 {
-            let s = score(n[k], d[k]);
-            m[k] = if s < m[k] { s } else { m[k] };
-        }
+    let mut min = BlockMin::NEW;
+    let (norms, dots) = (norms.as_chunks::<LANES>().0, dots.as_chunks::<LANES>().0);
+    for (b, (n, d)) in norms.iter().zip(dots).enumerate() {
+        min.offer(b, n, d);
     }
-    let min = m
-        .iter()
-        .fold(f32::INFINITY, |a, &v| if v < a { v } else { a });
-    if min == f32::INFINITY {
-        return 0;
-    }
-    for (c, (n, d)) in nc.iter().zip(dc).enumerate() {
-        let hit = (0..8).fold(0u32, |a, k| a | (u32::from(score(n[k], d[k]) == min) << k));
-        if hit != 0 {
-            return (c * 8 + hit.trailing_zeros() as usize) as u32;
-        }
-    }
-    0
+    min.finish()
 }
 
 /// The smallest of a block's scores, NaN ignored, by halving (vector min instructions;

@@ -3,7 +3,7 @@
 //! products (AVX-512 and AVX2 + FMA) and the online trainer's deferred updates (AVX2 + FMA).
 
 // Register tiles read best as index loops.
-#![allow(dead_code, clippy::needless_range_loop)]
+#![allow(clippy::needless_range_loop)]
 use super::LANES;
 use std::arch::x86_64::*;
 

@@ -17,7 +17,7 @@ mod share;
 #[cfg(test)]
 use super::ONLINE_CUTOFF;
 use super::{SomError, SplitMix64, TrainConfig, alpha, gaussian_table};
-use crate::bmu::{Blocked, LANES, TILE, best_of, block_norms, fmadd, kernels};
+use crate::bmu::{Blocked, LANES, TILE, best_of, fmadd, kernels};
 use share::{Board, Exchange, Side};
 
 /// Samples whose updates are applied in one pass over the map: the BMU kernel's register
@@ -73,20 +73,22 @@ impl Epoch {
         Epoch { reach, rows, cols }
     }
 
-    /// The update factors of the padded nodes of block `b` for best node (`p`, `q`): zero
-    /// below the cutoff.
+    /// The update factors of the padded nodes `nodes` (whole vectors of 8) for best node
+    /// (`p`, `q`), zero below the cutoff, written to `out`.
     #[inline(always)]
-    fn factors(&self, n_pad: usize, (p, q): (usize, usize), b: usize, cutoff: f32) -> [f32; LANES] {
-        let rows: &[f32; LANES] = self.rows[q * n_pad + b * LANES..][..LANES]
-            .try_into()
-            .unwrap();
-        let cols: &[f32; LANES] = self.cols[p * n_pad + b * LANES..][..LANES]
-            .try_into()
-            .unwrap();
-        std::array::from_fn(|k| {
-            let v = rows[k] * cols[k];
-            if v >= cutoff { v } else { 0.0 }
-        })
+    fn factors(
+        &self,
+        n_pad: usize,
+        (p, q): (usize, usize),
+        nodes: std::ops::Range<usize>,
+        cutoff: f32,
+        out: &mut [f32],
+    ) {
+        let rows = self.rows[q * n_pad..][nodes.clone()].as_chunks::<8>().0;
+        let cols = self.cols[p * n_pad..][nodes].as_chunks::<8>().0;
+        for ((h, r), c) in out.as_chunks_mut::<8>().0.iter_mut().zip(rows).zip(cols) {
+            *h = cut(std::array::from_fn(|k| r[k] * c[k]), cutoff);
+        }
     }
 }
 
@@ -102,9 +104,9 @@ struct Part<'a> {
     own: Vec<usize>,
     /// The thread's index on the board.
     me: usize,
-    /// The batch's samples, dimension-major (`xt[d * BATCH + i]`), for [`kernels::apply`].
+    /// The batch's samples, dimension-major ([`transpose`]), for [`kernels::apply`].
     xt: Vec<f32>,
-    /// Samples to score, dimension-major (`tiles[d * TILE + i]`), for [`kernels::dots`].
+    /// The samples to score, dimension-major ([`transpose`]), for [`kernels::dots`].
     tiles: Vec<f32>,
     /// a of each block (the factor of m in the batch's update).
     keep: Vec<[f32; LANES]>,
@@ -141,48 +143,29 @@ impl<'a> Part<'a> {
             own,
             me,
             xt: vec![0f32; dim * BATCH],
-            tiles: vec![0f32; dim * TILE],
+            tiles: vec![0f32; dim * BATCH],
             keep: vec![[1.0; LANES]; n_own],
             coef: vec![[0.0; LANES]; n_own * BATCH],
             moved: vec![false; n_own],
         }
     }
 
-    /// The part's block `lb`.
-    fn block(&self, lb: usize) -> &[f32] {
-        let stride = self.bl.dim * LANES;
-        &self.bl.data[lb * stride..(lb + 1) * stride]
-    }
-
     /// Puts the exact norms of the part's blocks on the board (the chooser's formula drifts
     /// by rounding).
-    fn publish_norms(&self, board: &Board) {
+    fn publish_norms(&mut self, board: &Board) {
         for lb in 0..self.own.len() {
-            let mut n = block_norms(self.block(lb));
-            let real = (self.bl.n_nodes - lb * LANES).min(LANES);
-            n[real..].fill(f32::INFINITY);
+            self.bl.refresh_norms(lb);
             // SAFETY: the norms row is read only after the next barrier, and was last read
             // before the one before (`run`); each thread writes its own blocks.
-            unsafe { board.put(Board::NORMS, self.me, lb, &n) };
-        }
-    }
-
-    /// Lays out `batch` for [`kernels::dots`].
-    fn load_tiles(&mut self, batch: &[u32]) {
-        let dim = self.bl.dim;
-        self.tiles.fill(0.0);
-        for (i, &s) in batch.iter().enumerate() {
-            for (d, &v) in self.xs[s as usize * dim..][..dim].iter().enumerate() {
-                self.tiles[d * TILE + i] = v;
-            }
+            unsafe { board.put(Board::NORMS, self.me, lb, self.bl.block_norm(lb)) };
         }
     }
 
     /// Scores the `n` samples in `tiles` on the part's block `lb`: their dot products go to
     /// set `set` of the board.
     fn score_block(&self, lb: usize, n: usize, board: &Board, set: usize) {
-        let mut out = [[[0f32; LANES]; 1]; TILE];
-        kernels::dots::<TILE, 1>(self.block(lb), self.bl.dim, &self.tiles, &mut out);
+        let mut out = [[[0f32; LANES]; 1]; BATCH];
+        self.bl.dots::<BATCH, 1>(lb, &self.tiles, &mut out);
         for (j, o) in out.iter().enumerate().take(n) {
             // SAFETY: the set is read only after the next barrier, and was last read before
             // the one before (`run`); each thread writes its own blocks.
@@ -192,7 +175,7 @@ impl<'a> Part<'a> {
 
     /// Scores `batch` on all of the part's blocks, to set `set` of the board.
     fn score(&mut self, batch: &[u32], set: usize, board: &Board) {
-        self.load_tiles(batch);
+        transpose(self.xs, batch, &mut self.tiles);
         for lb in 0..self.own.len() {
             self.score_block(lb, batch.len(), board, set);
         }
@@ -208,7 +191,8 @@ impl<'a> Part<'a> {
             let mut moved = false;
             for (i, &bmu) in bmus.iter().enumerate().rev() {
                 let at = (bmu as usize % nx, bmu as usize / nx);
-                let h = e.factors(n_pad, at, b, cutoff);
+                let mut h = [0f32; LANES];
+                e.factors(n_pad, at, b * LANES..(b + 1) * LANES, cutoff, &mut h);
                 moved |= h.iter().any(|&v| v > 0.0);
                 self.coef[lb * BATCH + i] = std::array::from_fn(|k| h[k] * p[k]);
                 p = std::array::from_fn(|k| p[k] * (1.0 - h[k]));
@@ -221,21 +205,16 @@ impl<'a> Part<'a> {
     /// Applies `batch` to the part's blocks; with `ahead` (samples and set), scores those
     /// samples on each block once it is updated.
     fn apply(&mut self, batch: &[u32], ahead: Option<(&[u32], usize)>, board: &Board) {
-        let dim = self.bl.dim;
-        for (i, &s) in batch.iter().enumerate() {
-            for (d, &v) in self.xs[s as usize * dim..][..dim].iter().enumerate() {
-                self.xt[d * BATCH + i] = v;
-            }
-        }
+        transpose(self.xs, batch, &mut self.xt);
         if let Some((samples, set)) = ahead {
-            self.load_tiles(samples);
+            transpose(self.xs, samples, &mut self.tiles);
             let first = Board::dots_row(set, 0);
             board.prepare(first..first + samples.len(), self.me, self.own.len());
         }
-        let (r, stride) = (batch.len(), dim * LANES);
+        let r = batch.len();
         for lb in 0..self.own.len() {
             if self.moved[lb] {
-                let block = &mut self.bl.data[lb * stride..(lb + 1) * stride];
+                let block = self.bl.block_mut(lb);
                 let coef = &self.coef[lb * BATCH..lb * BATCH + r];
                 kernels::apply(block, &self.keep[lb], coef, &self.xt, BATCH);
             }
@@ -291,10 +270,6 @@ impl<'a> Chooser<'a> {
         }
     }
 
-    fn sample(&self, s: u32) -> &'a [f32] {
-        &self.xs[s as usize * self.dim..(s as usize + 1) * self.dim]
-    }
-
     /// Takes the norms of the whole map from the board.
     fn read_norms(&mut self, board: &Board) {
         // SAFETY: the row is written again only at the end of the next epoch, after barriers
@@ -331,11 +306,12 @@ impl<'a> Chooser<'a> {
                 )
             };
         }
+        let (xs, dim) = (self.xs, self.dim);
+        let sample = |s: u32| &xs[s as usize * dim..][..dim];
         if let Some(prev) = prev {
             for (j, d) in self.dots.chunks_exact_mut(n_pad).take(r).enumerate() {
-                let xj = &self.xs[batch[j] as usize * self.dim..][..self.dim];
                 for (i, &s) in prev.iter().enumerate() {
-                    let g = dot(xj, &self.xs[s as usize * self.dim..][..self.dim]);
+                    let g = dot(sample(batch[j]), sample(s));
                     let (lo, hi) = self.spans[old][i];
                     carry(
                         &mut d[lo..hi],
@@ -348,7 +324,7 @@ impl<'a> Chooser<'a> {
         let mut gram = [[0f32; BATCH]; BATCH];
         for j in 1..r {
             for i in 0..j {
-                gram[j][i] = dot(self.sample(batch[j]), self.sample(batch[i]));
+                gram[j][i] = dot(sample(batch[j]), sample(batch[i]));
             }
         }
         let mut bmus = [0u32; LANES];
@@ -383,16 +359,22 @@ impl<'a> Chooser<'a> {
             j_lo * nx / 8 * 8,
             (j_hi * nx).next_multiple_of(8).min(n_pad),
         );
-        let rows = e.rows[q * n_pad + lo..q * n_pad + hi].as_chunks::<8>().0;
-        let cols = e.cols[p * n_pad + lo..p * n_pad + hi].as_chunks::<8>().0;
-        let h = self.h[cur][i * n_pad + lo..i * n_pad + hi]
-            .as_chunks_mut::<8>()
-            .0;
-        for ((h, r), c) in h.iter_mut().zip(rows).zip(cols) {
-            *h = cut(std::array::from_fn(|k| r[k] * c[k]), self.cutoff);
-        }
+        let h = &mut self.h[cur][i * n_pad + lo..i * n_pad + hi];
+        e.factors(n_pad, (p, q), lo..hi, self.cutoff, h);
         self.spans[cur][i] = (lo, hi);
         (lo, hi)
+    }
+}
+
+/// Samples `batch` of `xs` dimension-major for the kernels, `out[d * BATCH + i]` (zero past
+/// the batch's samples; [`BATCH`] is the BMU kernel's tile).
+fn transpose(xs: &[f32], batch: &[u32], out: &mut [f32]) {
+    let dim = out.len() / BATCH;
+    out.fill(0.0);
+    for (i, &s) in batch.iter().enumerate() {
+        for (d, &v) in xs[s as usize * dim..][..dim].iter().enumerate() {
+            out[d * BATCH + i] = v;
+        }
     }
 }
 

@@ -89,7 +89,8 @@ fn carried_dot_products_are_those_of_the_updated_map() {
         let x = &xs[s as usize * dim..][..dim];
         let at = (bmu as usize % nx, bmu as usize / nx);
         for (b, block) in m.chunks_mut(LANES * dim).enumerate() {
-            let h = e.factors(n_pad, at, b, 0.0);
+            let mut h = [0f32; LANES];
+            e.factors(n_pad, at, b * LANES..(b + 1) * LANES, 0.0, &mut h);
             for (k, v) in block.chunks_exact_mut(dim).enumerate() {
                 for (v, &x) in v.iter_mut().zip(x) {
                     *v += f64::from(h[k]) * (f64::from(x) - *v);

@@ -294,7 +294,14 @@ impl Blocked {
     /// Best nodes of row-major `frames`, each minus `center`, written to `out`, in tiles of
     /// [`TILE`] frames.
     pub(crate) fn bmus_into(&self, frames: &[f32], center: &[f32], out: &mut [u32]) {
+        self.search_into(frames, center, None, out);
+    }
+
+    /// [`bmus_into`](Self::bmus_into), skipping blocks by `bound` (built for these nodes)
+    /// where it has one: the same nodes either way.
+    fn search_into(&self, frames: &[f32], center: &[f32], bound: Option<&Bound>, out: &mut [u32]) {
         let dim = self.dim;
+        let mut scratch = bound.map(|b| b.scratch(self));
         assert_eq!(
             frames.len(),
             out.len() * dim,
@@ -304,13 +311,19 @@ impl Blocked {
         let mut tiles = frames.chunks_exact(dim * TILE);
         let mut outs = out.chunks_exact_mut(TILE);
         for (fr, o) in (&mut tiles).zip(&mut outs) {
-            // Transpose d-major: one contiguous TILE-wide store per dimension.
+            // Transpose d-major: one contiguous TILE-wide store per dimension. The rows as
+            // slices of `dim` floats, so that the loop needs no bounds checks.
+            let rows: [&[f32]; TILE] = std::array::from_fn(|f| &fr[f * dim..][..center.len()]);
             for (d, (col, &c)) in xt.chunks_exact_mut(TILE).zip(center).enumerate() {
-                for (f, v) in col.iter_mut().enumerate() {
-                    *v = fr[f * dim + d] - c;
+                for (v, row) in col.iter_mut().zip(&rows) {
+                    *v = row[d] - c;
                 }
             }
-            o.copy_from_slice(&self.argmin_tile::<TILE>(&xt));
+            let best = match (bound, &mut scratch) {
+                (Some(bound), Some(s)) => bound.argmin_tile(self, &xt, s),
+                _ => self.argmin_tile::<TILE>(&xt),
+            };
+            o.copy_from_slice(&best);
         }
         let xc = &mut xt[..dim];
         for (x, o) in tiles
@@ -370,6 +383,10 @@ pub(crate) mod portable;
 #[cfg(target_arch = "x86_64")]
 pub(crate) mod simd;
 
+/// The exact search that skips blocks by a lower bound.
+mod prune;
+use prune::Bound;
+
 /// The best node of a frame from the norms and the frame's dot products x·m of every padded
 /// node (as many of each, whole blocks): the smallest score ‖m‖² − 2x·m, then the first node
 /// with it, by the same [`LaneMin`] as [`Blocked::argmin1`]; node 0 when no score is
@@ -421,6 +438,8 @@ pub struct BmuSearcher {
     /// The map's own vectors, node-major, for exact distances.
     nodes: Vec<f32>,
     blocked: Blocked,
+    /// The lower bound that lets [`bmus`](Self::bmus) skip blocks, where it pays.
+    bound: Option<Bound>,
 }
 
 impl BmuSearcher {
@@ -440,10 +459,12 @@ impl BmuSearcher {
             }
         }
         let center: Vec<f32> = mean.iter().map(|m| (m / map.len() as f64) as f32).collect();
+        let blocked = Blocked::from_node_major(&map.nodes, dim, &center);
         BmuSearcher {
             nx: map.nx,
             ny: map.ny,
-            blocked: Blocked::from_node_major(&map.nodes, dim, &center),
+            bound: Bound::new(&blocked),
+            blocked,
             center,
             nodes: map.nodes.clone(),
         }
@@ -526,7 +547,8 @@ impl BmuSearcher {
     /// # Panics
     /// If `frames.len() != out.len() * self.dim()`.
     pub fn bmus_into(&self, frames: &[f32], out: &mut [u32]) {
-        self.blocked.bmus_into(frames, &self.center, out);
+        self.blocked
+            .search_into(frames, &self.center, self.bound.as_ref(), out);
     }
 
     /// Best-matching nodes of every frame; `frames` is row-major (`dim` floats per frame).

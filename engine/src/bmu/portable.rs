@@ -29,6 +29,17 @@ pub(crate) fn dots<const F: usize, const NB: usize>(
     *out = acc;
 }
 
+/// [`dots`] of one block, of which only the first 16 lanes are wanted: every lane here.
+#[inline]
+pub(crate) fn dots_head<const F: usize>(
+    blk: &[f32],
+    dim: usize,
+    xt: &[f32],
+    out: &mut [[[f32; LANES]; 1]; F],
+) {
+    dots::<F, 1>(blk, dim, xt, out)
+}
+
 /// m ← a·m + Σᵢ cᵢ·xᵢ for the nodes of one block: `r = coef.len()` deferred online updates
 /// applied at once (`a` and `coef` per node, sample `i`'s component `d` at
 /// `xt[d * x_stride + i]`), summed in the order i = 0, 1, … after the product a·m. With
@@ -71,5 +82,50 @@ pub(crate) fn offer(
         // b is above every block kept so far, so this keeps b where less and the kept block
         // elsewhere; written as a max, not a select, so that it is not a masked store.
         blocks[k] = blocks[k].max(if less { b } else { 0 });
+    }
+}
+
+/// The smallest score ‖m‖² − 2·dot of a block, never NaN (+∞ when none is comparable):
+/// eight running minima over the block, then halving.
+#[inline(always)]
+pub(crate) fn min_score(norms: &[f32; LANES], dots: &[f32; LANES]) -> f32 {
+    let mut m = [f32::INFINITY; 8];
+    for (n, d) in norms.as_chunks::<8>().0.iter().zip(dots.as_chunks::<8>().0) {
+        for k in 0..8 {
+            let s = n[k] - 2.0 * d[k];
+            m[k] = if s < m[k] { s } else { m[k] };
+        }
+    }
+    let mut half = 4;
+    while half > 0 {
+        for k in 0..half {
+            m[k] = if m[k + half] < m[k] {
+                m[k + half]
+            } else {
+                m[k]
+            };
+        }
+        half /= 2;
+    }
+    m[0]
+}
+
+/// For each of `out.len()` blocks from the start of `blk`, the smallest score of each of `F`
+/// frames: [`dots`] and [`min_score`] per block.
+pub(crate) fn block_mins<const F: usize>(
+    blk: &[f32],
+    dim: usize,
+    xt: &[f32],
+    norms: &[f32],
+    out: &mut [[f32; F]],
+) {
+    let stride = dim * LANES;
+    let mut dots = [[[0f32; LANES]; 1]; F];
+    for (b, out) in out.iter_mut().enumerate() {
+        super::kernels::dots::<F, 1>(&blk[b * stride..][..stride], dim, xt, &mut dots);
+        let norms: &[f32; LANES] = norms[b * LANES..][..LANES].try_into().unwrap();
+        for f in 0..F {
+            out[f] = min_score(norms, &dots[f][0]);
+        }
     }
 }

@@ -25,7 +25,8 @@ const fn avx2_pass(frames: usize, blocks: usize) -> usize {
 
 /// The register tile of [`Blocked::dots`] with AVX2 + FMA: `F × NB × P` ymm accumulators,
 /// in `LANES / 8 / P` passes over the dimensions, so that a wide tile of frames does not
-/// spill (16 ymm registers against AVX-512's 32). Same operations in the same order as
+/// spill (16 ymm registers against AVX-512's 32). Only the first `vecs` 8-lane vectors of
+/// each block when `vecs < LANES / 8` (the rest of `out` is left as it was). Same operations in the same order as
 /// [`super::portable::dots`] with FMA: one chain over d per node and frame.
 #[cfg(not(target_feature = "avx512f"))]
 #[target_feature(enable = "avx2,fma")]
@@ -35,13 +36,14 @@ pub(crate) fn dots_avx2<const F: usize, const NB: usize>(
     dim: usize,
     xt: &[f32],
     out: &mut [[[f32; LANES]; NB]; F],
+    vecs: usize,
 ) {
     const V: usize = LANES / 8;
     let pass = const { avx2_pass(F, NB) };
     let stride = dim * LANES;
     assert!(blk.len() >= NB * stride && xt.len() >= dim * F);
     let mut v0 = 0;
-    while v0 < V {
+    while v0 < vecs.min(V) {
         // Only `pass` of the V entries are used: the rest are optimised away.
         let mut acc = [[[_mm256_setzero_ps(); V]; NB]; F];
         for d in 0..dim {
@@ -174,6 +176,85 @@ pub(crate) fn offer_avx2(
     }
 }
 
+/// [`super::portable::min_score`] with AVX2: the same minima (min is exact, so the order of
+/// the halving does not matter; NaN scores are passed over the same way, as `vminps` keeps
+/// its second operand, the running minimum, when the first is NaN).
+#[cfg(not(target_feature = "avx512f"))]
+#[target_feature(enable = "avx2")]
+#[inline]
+pub(crate) fn min_score_avx2(norms: &[f32; LANES], dots: &[f32; LANES]) -> f32 {
+    // SAFETY: both arrays have LANES = 8 * (LANES / 8) floats.
+    unsafe {
+        let mut m = _mm256_set1_ps(f32::INFINITY);
+        for v in 0..LANES / 8 {
+            let n = _mm256_loadu_ps(norms.as_ptr().add(8 * v));
+            let d = _mm256_loadu_ps(dots.as_ptr().add(8 * v));
+            m = _mm256_min_ps(_mm256_sub_ps(n, _mm256_add_ps(d, d)), m);
+        }
+        let h = _mm_min_ps(_mm256_extractf128_ps::<1>(m), _mm256_castps256_ps128(m));
+        let h = _mm_min_ps(_mm_movehl_ps(h, h), h);
+        let h = _mm_min_ss(_mm_movehdup_ps(h), h);
+        _mm_cvtss_f32(h)
+    }
+}
+
+/// For each of `out.len()` blocks from the start of `blk` (`dim × LANES` floats each), the
+/// smallest score ‖m‖² − 2x·m of each of `F` frames (`xt` dimension-major): the dot products
+/// of [`dots_avx2`] and the minima of [`min_score_avx2`], fused (the same floats: each dot
+/// is the same FMA chain over d, and min is exact), in 16-lane passes of `F × 2` accumulators.
+#[cfg(not(target_feature = "avx512f"))]
+#[target_feature(enable = "avx2,fma")]
+#[inline(never)]
+pub(crate) fn block_mins_avx2<const F: usize>(
+    blk: &[f32],
+    dim: usize,
+    xt: &[f32],
+    norms: &[f32],
+    out: &mut [[f32; F]],
+) {
+    const { assert!(F * 2 <= AVX2_ACCS) };
+    let stride = dim * LANES;
+    let n = out.len();
+    assert!(blk.len() >= n * stride && norms.len() >= n * LANES && xt.len() >= dim * F);
+    let (bp, xp, np) = (blk.as_ptr(), xt.as_ptr(), norms.as_ptr());
+    for (b, out) in out.iter_mut().enumerate() {
+        let mut mins = [_mm256_set1_ps(f32::INFINITY); F];
+        for half in 0..2 {
+            let lane0 = b * stride + 16 * half;
+            let mut acc = [[_mm256_setzero_ps(); 2]; F];
+            for d in 0..dim {
+                // SAFETY: lane0 + d * LANES + 16 <= (b + 1) * stride <= blk.len(), and
+                // d * F + f < dim * F <= xt.len() (asserted).
+                unsafe {
+                    let c0 = _mm256_loadu_ps(bp.add(lane0 + d * LANES));
+                    let c1 = _mm256_loadu_ps(bp.add(lane0 + d * LANES + 8));
+                    for f in 0..F {
+                        let xv = _mm256_set1_ps(*xp.add(d * F + f));
+                        acc[f][0] = _mm256_fmadd_ps(xv, c0, acc[f][0]);
+                        acc[f][1] = _mm256_fmadd_ps(xv, c1, acc[f][1]);
+                    }
+                }
+            }
+            // SAFETY: b * LANES + 16 * half + 16 <= n * LANES <= norms.len() (asserted).
+            let (n0, n1) = unsafe {
+                let p = np.add(b * LANES + 16 * half);
+                (_mm256_loadu_ps(p), _mm256_loadu_ps(p.add(8)))
+            };
+            for f in 0..F {
+                let s0 = _mm256_sub_ps(n0, _mm256_add_ps(acc[f][0], acc[f][0]));
+                let s1 = _mm256_sub_ps(n1, _mm256_add_ps(acc[f][1], acc[f][1]));
+                mins[f] = _mm256_min_ps(s1, _mm256_min_ps(s0, mins[f]));
+            }
+        }
+        for f in 0..F {
+            let m = mins[f];
+            let h = _mm_min_ps(_mm256_extractf128_ps::<1>(m), _mm256_castps256_ps128(m));
+            let h = _mm_min_ps(_mm_movehl_ps(h, h), h);
+            out[f] = _mm_cvtss_f32(_mm_min_ss(_mm_movehdup_ps(h), h));
+        }
+    }
+}
+
 #[cfg(target_feature = "avx512f")]
 #[inline(always)]
 unsafe fn load16(p: *const f32) -> __m512 {
@@ -271,6 +352,26 @@ pub(crate) mod avx2 {
         unsafe { super::offer_avx2(scores, blocks, b, norms, dots) }
     }
 
+    /// [`super::min_score_avx2`].
+    #[inline(always)]
+    pub(crate) fn min_score(norms: &[f32; LANES], dots: &[f32; LANES]) -> f32 {
+        // SAFETY: as in `dots`.
+        unsafe { super::min_score_avx2(norms, dots) }
+    }
+
+    /// [`super::block_mins_avx2`].
+    #[inline]
+    pub(crate) fn block_mins<const F: usize>(
+        blk: &[f32],
+        dim: usize,
+        xt: &[f32],
+        norms: &[f32],
+        out: &mut [[f32; F]],
+    ) {
+        // SAFETY: as in `dots`.
+        unsafe { super::block_mins_avx2::<F>(blk, dim, xt, norms, out) }
+    }
+
     /// [`super::dots_avx2`].
     #[inline]
     pub(crate) fn dots<const F: usize, const NB: usize>(
@@ -281,7 +382,19 @@ pub(crate) mod avx2 {
     ) {
         // SAFETY: this module exists only in builds that target avx2 + fma (its cfg), so
         // every CPU running them has both.
-        unsafe { super::dots_avx2::<F, NB>(blk, dim, xt, out) }
+        unsafe { super::dots_avx2::<F, NB>(blk, dim, xt, out, LANES / 8) }
+    }
+
+    /// [`dots`] of the first 16 lanes of one block only (the rest of `out` as it was).
+    #[inline]
+    pub(crate) fn dots_head<const F: usize>(
+        blk: &[f32],
+        dim: usize,
+        xt: &[f32],
+        out: &mut [[[f32; LANES]; 1]; F],
+    ) {
+        // SAFETY: as in `dots`.
+        unsafe { super::dots_avx2::<F, 1>(blk, dim, xt, out, 2) }
     }
 }
 
@@ -298,6 +411,10 @@ pub(crate) mod avx512 {
     /// AVX-512 masked stores, which are native there.
     pub(crate) use crate::bmu::portable::offer;
 
+    /// The portable [`min_score`](crate::bmu::portable::min_score) and
+    /// [`block_mins`](crate::bmu::portable::block_mins).
+    pub(crate) use crate::bmu::portable::{block_mins, min_score};
+
     /// [`super::dots_avx512`].
     #[inline]
     pub(crate) fn dots<const F: usize, const NB: usize>(
@@ -309,5 +426,16 @@ pub(crate) mod avx512 {
         // SAFETY: this module exists only in builds that target avx512f (its cfg), so every
         // CPU running them has it.
         unsafe { super::dots_avx512::<F, NB>(blk, dim, xt, out) }
+    }
+
+    /// [`dots`] of one block: every lane (the tile is one pass over the dimensions here).
+    #[inline]
+    pub(crate) fn dots_head<const F: usize>(
+        blk: &[f32],
+        dim: usize,
+        xt: &[f32],
+        out: &mut [[[f32; LANES]; 1]; F],
+    ) {
+        dots::<F, 1>(blk, dim, xt, out)
     }
 }

@@ -122,6 +122,10 @@ fn benches(c: &mut Criterion) {
     g.bench_function("21x21, 383k frames, all threads", |b| {
         b.iter(|| black_box(searcher.bmus(&many)))
     });
+    // The same nodes without the lower bound that skips blocks: the same-run baseline.
+    g.bench_function("21x21, 383k frames, all threads, exhaustive", |b| {
+        b.iter(|| black_box(searcher.bmus_exhaustive(&many)))
+    });
     g.finish();
 
     let mut idx = Index::new(map.len());

@@ -189,5 +189,33 @@ fn a_trained_21x21_map_of_the_shared_takes_meets_its_quality_bounds() {
         );
         assert!(qe <= 0.5 * qe0, "{trainer:?}/{init:?}: QE {qe0} -> {qe}");
         assert!(te < 0.2, "{trainer:?}/{init:?}: TE {te}");
+        bmus_of_every_frame_are_exact(&map, takes);
+    }
+}
+
+/// The BMU search (which skips blocks by a lower bound) against the exhaustive one and an f64
+/// scan, on every frame of the shared takes.
+fn bmus_of_every_frame_are_exact(map: &motionmap_engine::map::Map, takes: &[Take]) {
+    use motionmap_engine::bmu::BmuSearcher;
+    let frames: Vec<f32> = takes
+        .iter()
+        .flat_map(|t| t.vectors.iter().copied())
+        .collect();
+    let s = BmuSearcher::new(map);
+    let got = s.bmus(&frames);
+    assert_eq!(got, s.bmus_exhaustive(&frames));
+    for (x, &n) in frames.chunks_exact(pose::DIM).zip(&got) {
+        let d = |n: usize| -> f64 {
+            x.iter()
+                .zip(map.node(n))
+                .map(|(&a, &b)| (a as f64 - b as f64).powi(2))
+                .sum()
+        };
+        let min = (0..map.len()).map(d).fold(f64::INFINITY, f64::min);
+        assert!(
+            d(n as usize) - min <= 1e-5 * (1.0 + min),
+            "node {n}: {} vs {min}",
+            d(n as usize)
+        );
     }
 }

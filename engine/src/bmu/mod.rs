@@ -570,6 +570,25 @@ impl BmuSearcher {
         out
     }
 
+    /// [`bmus`](Self::bmus) without the lower bound that skips blocks: every node scored. The
+    /// same nodes, bit for bit; for checks and for the benches' same-run baseline.
+    ///
+    /// # Panics
+    /// If `frames.len()` is not a multiple of `self.dim()`.
+    pub fn bmus_exhaustive(&self, frames: &[f32]) -> Vec<u32> {
+        let dim = self.dim();
+        assert_eq!(
+            frames.len() % dim,
+            0,
+            "frames length is not a multiple of dim"
+        );
+        let mut out = vec![0u32; frames.len() / dim];
+        out.par_chunks_mut(CHUNK)
+            .zip(frames.par_chunks(CHUNK * dim))
+            .for_each(|(o, fr)| self.blocked.bmus_into(fr, &self.center, o));
+        out
+    }
+
     /// Like [`bmus`](Self::bmus), with the Euclidean distance ‖x − m_bmu‖ of each frame to
     /// its node, computed exactly (not through the ranking formula).
     ///

@@ -104,10 +104,10 @@ struct Part<'a> {
     own: Vec<usize>,
     /// The thread's index on the board.
     me: usize,
-    /// The batch's samples, dimension-major ([`transpose`]), for [`kernels::apply`].
-    xt: Vec<f32>,
-    /// The samples to score, dimension-major ([`transpose`]), for [`kernels::dots`].
-    tiles: Vec<f32>,
+    /// Batch k's samples, dimension-major ([`transpose`]), in `tiles[k % 3]`: written when
+    /// the batch is scored (two steps ahead), read by [`kernels::dots`] then, and by
+    /// [`kernels::apply`] when it is applied.
+    tiles: [Vec<f32>; 3],
     /// a of each block (the factor of m in the batch's update).
     keep: Vec<[f32; LANES]>,
     /// c₀ … c_BATCH of each block (the factors of the samples).
@@ -142,8 +142,7 @@ impl<'a> Part<'a> {
             bl,
             own,
             me,
-            xt: vec![0f32; dim * BATCH],
-            tiles: vec![0f32; dim * BATCH],
+            tiles: std::array::from_fn(|_| vec![0f32; dim * BATCH]),
             keep: vec![[1.0; LANES]; n_own],
             coef: vec![[0.0; LANES]; n_own * BATCH],
             moved: vec![false; n_own],
@@ -161,11 +160,11 @@ impl<'a> Part<'a> {
         }
     }
 
-    /// Scores the `n` samples in `tiles` on the part's block `lb`: their dot products go to
-    /// set `set` of the board.
-    fn score_block(&self, lb: usize, n: usize, board: &Board, set: usize) {
-        let mut out = [[[0f32; LANES]; 1]; BATCH];
-        self.bl.dots::<BATCH, 1>(lb, &self.tiles, &mut out);
+    /// Scores the `n` samples of batch `k` (in `tiles`) on the part's block `lb`: their dot
+    /// products go to set k mod 2 of the board.
+    fn score_block(&self, lb: usize, k: usize, n: usize, board: &Board) {
+        let (set, mut out) = (k % 2, [[[0f32; LANES]; 1]; BATCH]);
+        self.bl.dots::<BATCH, 1>(lb, &self.tiles[k % 3], &mut out);
         for (j, o) in out.iter().enumerate().take(n) {
             // SAFETY: the set is read only after the next barrier, and was last read before
             // the one before (`run`); each thread writes its own blocks.
@@ -173,11 +172,12 @@ impl<'a> Part<'a> {
         }
     }
 
-    /// Scores `batch` on all of the part's blocks, to set `set` of the board.
-    fn score(&mut self, batch: &[u32], set: usize, board: &Board) {
-        transpose(self.xs, batch, &mut self.tiles);
+    /// Scores `batch`, the epoch's batch `k`, on all of the part's blocks, to set k mod 2 of
+    /// the board.
+    fn score(&mut self, k: usize, batch: &[u32], board: &Board) {
+        transpose(self.xs, batch, &mut self.tiles[k % 3]);
         for lb in 0..self.own.len() {
-            self.score_block(lb, batch.len(), board, set);
+            self.score_block(lb, k, batch.len(), board);
         }
     }
 
@@ -202,24 +202,22 @@ impl<'a> Part<'a> {
         }
     }
 
-    /// Applies `batch` to the part's blocks; with `ahead` (samples and set), scores those
-    /// samples on each block once it is updated.
-    fn apply(&mut self, batch: &[u32], ahead: Option<(&[u32], usize)>, board: &Board) {
-        transpose(self.xs, batch, &mut self.xt);
-        if let Some((samples, set)) = ahead {
-            transpose(self.xs, samples, &mut self.tiles);
-            let first = Board::dots_row(set, 0);
+    /// Applies batch `k` (`r` samples, transposed when it was scored) to the part's blocks;
+    /// with `ahead`, batch k + 2's samples, scores those on each block once it is updated.
+    fn apply(&mut self, k: usize, r: usize, ahead: Option<&[u32]>, board: &Board) {
+        if let Some(samples) = ahead {
+            transpose(self.xs, samples, &mut self.tiles[(k + 2) % 3]);
+            let first = Board::dots_row(k % 2, 0);
             board.prepare(first..first + samples.len(), self.me, self.own.len());
         }
-        let r = batch.len();
         for lb in 0..self.own.len() {
             if self.moved[lb] {
                 let block = self.bl.block_mut(lb);
                 let coef = &self.coef[lb * BATCH..lb * BATCH + r];
-                kernels::apply(block, &self.keep[lb], coef, &self.xt, BATCH);
+                kernels::apply(block, &self.keep[lb], coef, &self.tiles[k % 3], BATCH);
             }
-            if let Some((samples, set)) = ahead {
-                self.score_block(lb, samples.len(), board, set);
+            if let Some(samples) = ahead {
+                self.score_block(lb, k + 2, samples.len(), board);
             }
         }
     }
@@ -370,7 +368,9 @@ impl<'a> Chooser<'a> {
 /// the batch's samples; [`BATCH`] is the BMU kernel's tile).
 fn transpose(xs: &[f32], batch: &[u32], out: &mut [f32]) {
     let dim = out.len() / BATCH;
-    out.fill(0.0);
+    if batch.len() < BATCH {
+        out.fill(0.0);
+    }
     for (i, &s) in batch.iter().enumerate() {
         for (d, &v) in xs[s as usize * dim..][..dim].iter().enumerate() {
             out[d * BATCH + i] = v;
@@ -454,7 +454,7 @@ fn run(
         }
         let e = Epoch::new(t, cfg, part.cutoff, part.n_pad);
         for k in 0..n_batches.min(2) {
-            part.score(&order[batch(k)], k, board);
+            part.score(k, &order[batch(k)], board);
         }
         barrier()?;
         if let Some(c) = chooser.as_deref_mut() {
@@ -482,8 +482,8 @@ fn run(
             // SAFETY: written again only after the next barrier.
             let bmus = unsafe { board.get(Board::bmus_row(k % 2), 0, 0) }.map(f32::to_bits);
             part.coefficients(&bmus[..range.len()], &e);
-            let ahead = (k + 2 < n_batches).then(|| (&order[batch(k + 2)], k % 2));
-            part.apply(&order[range], ahead, board);
+            let ahead = (k + 2 < n_batches).then(|| &order[batch(k + 2)]);
+            part.apply(k, range.len(), ahead, board);
         }
         part.publish_norms(board);
         if !epoch_done(t) {

@@ -77,11 +77,11 @@ fn carried_dot_products_are_those_of_the_updated_map() {
         (0..BATCH as u32).collect(),
         (BATCH as u32..2 * BATCH as u32).collect(),
     );
-    part.score(&b0, 0, &board);
-    part.score(&b1, 1, &board);
+    part.score(0, &b0, &board);
+    part.score(1, &b1, &board);
     let bmus0 = lead.choose(0, &b0, None, &board, &e);
     part.coefficients(&bmus0[..BATCH], &e);
-    part.apply(&b0, None, &board);
+    part.apply(0, BATCH, None, &board);
     let bmus1 = lead.choose(1, &b1, Some(&b0), &board, &e);
 
     let mut m: Vec<f64> = init.iter().map(|&v| f64::from(v)).collect();

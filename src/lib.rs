@@ -288,17 +288,34 @@ impl Drop for Daemon {
 }
 
 /// Frames of the synthetic part of a [`scale_archive`]: at most this many, the rest copies
-/// of the shared takes.
+/// of the shared takes. `MM_SCALE_SYNTHETIC_FRAMES` overrides it (e.g. 5000000 for an
+/// archive of 5 M distinct frames).
 pub const SCALE_SYNTHETIC_FRAMES: usize = 1_000_000;
+
+/// [`SCALE_SYNTHETIC_FRAMES`], or `MM_SCALE_SYNTHETIC_FRAMES` where it is set.
+fn scale_synthetic_frames() -> usize {
+    match std::env::var("MM_SCALE_SYNTHETIC_FRAMES") {
+        Ok(v) => v
+            .trim()
+            .parse()
+            .unwrap_or_else(|_| panic!("MM_SCALE_SYNTHETIC_FRAMES={v}: not a frame count")),
+        Err(_) => SCALE_SYNTHETIC_FRAMES,
+    }
+}
 
 /// Writes (once, under `target/bench-archives/`) an archive of about `frames` frames the way
 /// large archives look: synthetic takes of four rigs (500 frames each, up to
-/// [`SCALE_SYNTHETIC_FRAMES`]) and, beyond that, copies of the shared takes in folders of
+/// [`SCALE_SYNTHETIC_FRAMES`] or its override) and, beyond that, copies of the shared takes in folders of
 /// their own (hard links: real archives repeat themselves, and copies cost no disk).
 /// Returns the folder and its number of takes.
 pub fn scale_archive(frames: usize) -> (PathBuf, usize) {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/bench-archives");
-    let dir = root.join(format!("scale-{frames}"));
+    let synthetic = frames.min(scale_synthetic_frames());
+    let dir = if synthetic == frames.min(SCALE_SYNTHETIC_FRAMES) {
+        root.join(format!("scale-{frames}"))
+    } else {
+        root.join(format!("scale-{frames}-synthetic-{synthetic}"))
+    };
     let shared = shared_takes().expect("the shared takes in ../shared/data");
     let per_copy: usize = shared
         .iter()
@@ -307,7 +324,6 @@ pub fn scale_archive(frames: usize) -> (PathBuf, usize) {
             motionmap_engine::bvh::parse_header_only(&head).unwrap().1
         })
         .sum();
-    let synthetic = frames.min(SCALE_SYNTHETIC_FRAMES);
     let per_file = 500;
     let files = synthetic.div_ceil(per_file);
     let copies = frames.saturating_sub(synthetic).div_ceil(per_copy);

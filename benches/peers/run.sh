@@ -41,11 +41,13 @@ cargo run --quiet --release --example som_peers -- bmu "$out" >&2
 export PEERS_SOM_PEERS="${CARGO_TARGET_DIR:-$root/target}/release/examples/som_peers"
 table="$(env -u OPENBLAS_CORETYPE -u OPENBLAS_L2_SIZE "$venv/bin/python" "$here/peers.py" table "$out")"
 
-# 4. The table, on stdout and in results.md.
+# 4. The table, on stdout and in results.md. The commit's label is read first: `tee` truncates
+# results.md (a tracked file) as the pipeline starts.
+label="commit $(git rev-parse --short HEAD 2>/dev/null || echo '?')$(git diff --quiet 2>/dev/null || echo ' + uncommitted changes')"
 {
     echo "# SOM peers: motionmap vs MiniSom and somoclu"
     echo
-    echo "$(date -u '+%Y-%m-%d %H:%M UTC'), \`bash benches/peers/run.sh\`, commit $(git rev-parse --short HEAD 2>/dev/null || echo '?')$(git diff --quiet 2>/dev/null || echo ' + uncommitted changes')."
+    echo "$(date -u '+%Y-%m-%d %H:%M UTC'), \`bash benches/peers/run.sh\`, $label."
     echo
     echo "$table"
 } | tee "$here/results.md"

@@ -557,17 +557,7 @@ impl BmuSearcher {
     /// # Panics
     /// If `frames.len()` is not a multiple of `self.dim()`.
     pub fn bmus(&self, frames: &[f32]) -> Vec<u32> {
-        let dim = self.dim();
-        assert_eq!(
-            frames.len() % dim,
-            0,
-            "frames length is not a multiple of dim"
-        );
-        let mut out = vec![0u32; frames.len() / dim];
-        out.par_chunks_mut(CHUNK)
-            .zip(frames.par_chunks(CHUNK * dim))
-            .for_each(|(o, fr)| self.bmus_into(fr, o));
-        out
+        self.map_frames(frames, self.bound.as_ref())
     }
 
     /// [`bmus`](Self::bmus) without the lower bound that skips blocks: every node scored. The
@@ -576,6 +566,11 @@ impl BmuSearcher {
     /// # Panics
     /// If `frames.len()` is not a multiple of `self.dim()`.
     pub fn bmus_exhaustive(&self, frames: &[f32]) -> Vec<u32> {
+        self.map_frames(frames, None)
+    }
+
+    /// The nodes of row-major `frames`, in parallel chunks, with `bound` where given.
+    fn map_frames(&self, frames: &[f32], bound: Option<&Bound>) -> Vec<u32> {
         let dim = self.dim();
         assert_eq!(
             frames.len() % dim,
@@ -585,7 +580,7 @@ impl BmuSearcher {
         let mut out = vec![0u32; frames.len() / dim];
         out.par_chunks_mut(CHUNK)
             .zip(frames.par_chunks(CHUNK * dim))
-            .for_each(|(o, fr)| self.blocked.bmus_into(fr, &self.center, o));
+            .for_each(|(o, fr)| self.blocked.search_into(fr, &self.center, bound, o));
         out
     }
 

@@ -29,7 +29,8 @@ pub(crate) fn dots<const F: usize, const NB: usize>(
     *out = acc;
 }
 
-/// [`dots`] of one block, of which only the first 16 lanes are wanted: every lane here.
+/// The build's `dots` of one block, of which only the first 16 lanes are wanted: every lane
+/// here (the AVX2 kernel computes those 16 only).
 #[inline]
 pub(crate) fn dots_head<const F: usize>(
     blk: &[f32],
@@ -37,7 +38,7 @@ pub(crate) fn dots_head<const F: usize>(
     xt: &[f32],
     out: &mut [[[f32; LANES]; 1]; F],
 ) {
-    dots::<F, 1>(blk, dim, xt, out)
+    super::kernels::dots::<F, 1>(blk, dim, xt, out)
 }
 
 /// m ← a·m + Σᵢ cᵢ·xᵢ for the nodes of one block: `r = coef.len()` deferred online updates

@@ -411,9 +411,10 @@ pub(crate) mod avx512 {
     /// AVX-512 masked stores, which are native there.
     pub(crate) use crate::bmu::portable::offer;
 
-    /// The portable [`min_score`](crate::bmu::portable::min_score) and
-    /// [`block_mins`](crate::bmu::portable::block_mins).
-    pub(crate) use crate::bmu::portable::{block_mins, min_score};
+    /// The portable [`min_score`](crate::bmu::portable::min_score),
+    /// [`block_mins`](crate::bmu::portable::block_mins) and
+    /// [`dots_head`](crate::bmu::portable::dots_head) (over the AVX-512 `dots`).
+    pub(crate) use crate::bmu::portable::{block_mins, dots_head, min_score};
 
     /// [`super::dots_avx512`].
     #[inline]
@@ -426,16 +427,5 @@ pub(crate) mod avx512 {
         // SAFETY: this module exists only in builds that target avx512f (its cfg), so every
         // CPU running them has it.
         unsafe { super::dots_avx512::<F, NB>(blk, dim, xt, out) }
-    }
-
-    /// [`dots`] of one block: every lane (the tile is one pass over the dimensions here).
-    #[inline]
-    pub(crate) fn dots_head<const F: usize>(
-        blk: &[f32],
-        dim: usize,
-        xt: &[f32],
-        out: &mut [[[f32; LANES]; 1]; F],
-    ) {
-        dots::<F, 1>(blk, dim, xt, out)
     }
 }

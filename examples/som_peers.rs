@@ -19,9 +19,10 @@
 //!   OUT_DIR` times the same and prints the line, writing nothing (`peers.py`'s back-to-back
 //!   pairs: the arrays are the same every time).
 //!
-//! - `cargo run --release --example som_peers -- online OUT_DIR` times only the online trainer
-//!   on the paper workload, on 2 threads then 1 (`PEERS_REPEATS` runs each, every run printed):
-//!   the quick check of a change to the trainer, without the peers.
+//! - `cargo run --release --example som_peers -- online OUT_DIR [THREADS]` times only the online
+//!   trainer on the paper workload, on 2 threads then 1, or on THREADS only (`PEERS_REPEATS`
+//!   runs each, every run printed): the quick check of a change to the trainer, without the
+//!   peers, and `peers.py`'s runs around MiniSom's (2 threads).
 //!
 //! All arrays are little-endian float32 `.npy` (format 1.0, C order).
 
@@ -92,9 +93,18 @@ fn main() {
         [cmd, dir] if cmd == "train" => train(Path::new(dir)),
         [cmd, dir] if cmd == "bmu" => bmu(Path::new(dir), true),
         [cmd, dir] if cmd == "bmu-time" => bmu(Path::new(dir), false),
-        [cmd, dir] if cmd == "online" => online(Path::new(dir)),
+        [cmd, dir] if cmd == "online" => online(Path::new(dir), &[2, 1]),
+        [cmd, dir, threads] if cmd == "online" => match threads.parse() {
+            Ok(t) if t > 0 => online(Path::new(dir), &[t]),
+            _ => {
+                eprintln!("som_peers online OUT_DIR [THREADS]: THREADS must be a positive count");
+                std::process::exit(2);
+            }
+        },
         _ => {
-            eprintln!("usage: som_peers export|train|bmu|bmu-time|online OUT_DIR");
+            eprintln!(
+                "usage: som_peers export|train|bmu|bmu-time|online OUT_DIR (online: [THREADS])"
+            );
             std::process::exit(2);
         }
     }
@@ -252,12 +262,12 @@ fn train(dir: &Path) {
 
 /// The online trainer on the paper workload, each run's wall time and QE, on two threads then
 /// one.
-fn online(dir: &Path) {
+fn online(dir: &Path, thread_counts: &[usize]) {
     let repeats = repeats();
     let w = &WORKLOADS[0];
     let (shape, data) = read_npy(&dir.join(w.data));
     let cfg = w.config(Trainer::Online, Init::Pca);
-    for threads in [2, 1] {
+    for &threads in thread_counts {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()

@@ -183,7 +183,7 @@ def som_peers(args, repeats):
 
 def mm_online_now(out_dir):
     """motionmap's two-thread online training of the paper workload, one run, now (s)."""
-    out = som_peers(["online", out_dir], 1)
+    out = som_peers(["online", out_dir, "2"], 1)
     for line in (out or "").splitlines():
         if line.startswith("online 2 threads:"):
             return float(line.split()[3])

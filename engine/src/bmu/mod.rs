@@ -311,14 +311,7 @@ impl Blocked {
         let mut tiles = frames.chunks_exact(dim * TILE);
         let mut outs = out.chunks_exact_mut(TILE);
         for (fr, o) in (&mut tiles).zip(&mut outs) {
-            // Transpose d-major: one contiguous TILE-wide store per dimension. The rows as
-            // slices of `dim` floats, so that the loop needs no bounds checks.
-            let rows: [&[f32]; TILE] = std::array::from_fn(|f| &fr[f * dim..][..center.len()]);
-            for (d, (col, &c)) in xt.chunks_exact_mut(TILE).zip(center).enumerate() {
-                for (v, row) in col.iter_mut().zip(&rows) {
-                    *v = row[d] - c;
-                }
-            }
+            transpose_tile(fr, center, &mut xt);
             let best = match (bound, &mut scratch) {
                 (Some(bound), Some(s)) => bound.argmin_tile(self, &xt, s),
                 _ => self.argmin_tile::<TILE>(&xt),
@@ -386,6 +379,20 @@ pub(crate) mod simd;
 /// The exact search that skips blocks by a lower bound.
 mod prune;
 use prune::Bound;
+
+/// [`TILE`] row-major frames `fr`, each minus `center`, dimension-major into `xt`
+/// (`xt[d * TILE + f]`): one contiguous TILE-wide store per dimension. The rows are taken as
+/// slices of `dim` floats, so that the loop needs no bounds checks.
+#[inline(always)]
+fn transpose_tile(fr: &[f32], center: &[f32], xt: &mut [f32]) {
+    let dim = center.len();
+    let rows: [&[f32]; TILE] = std::array::from_fn(|f| &fr[f * dim..][..dim]);
+    for (d, (col, &c)) in xt.chunks_exact_mut(TILE).zip(center).enumerate() {
+        for (v, row) in col.iter_mut().zip(&rows) {
+            *v = row[d] - c;
+        }
+    }
+}
 
 /// The best node of a frame from the norms and the frame's dot products x·m of every padded
 /// node (as many of each, whole blocks): the smallest score ‖m‖² − 2x·m, then the first node

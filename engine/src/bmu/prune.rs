@@ -67,9 +67,6 @@ pub(crate) struct Bound {
     proj: Blocked,
     /// The largest ‖m‖ (the model vectors as centred in the search).
     max_norm: f64,
-    /// [`margin`] and [`tol`] of this `dim`.
-    margin: f64,
-    tol: f64,
 }
 
 /// Per-call buffers of the pruned search.
@@ -91,13 +88,17 @@ impl Bound {
         if dim < MIN_DIM || blocked.n_blocks < MIN_BLOCKS {
             return None;
         }
-        let nodes = node_vectors(blocked);
+        // The real nodes' vectors, centred as in the search, in f64.
+        let nodes: Vec<f64> = blocked
+            .to_node_major(&vec![0.0; dim])
+            .into_iter()
+            .map(f64::from)
+            .collect();
         if nodes.iter().any(|v| !v.is_finite()) {
             return None;
         }
         let basis = principal_basis(&nodes, dim);
         let mut proj = vec![0f32; blocked.n_nodes * (K + 1)];
-        let mut max_norm = 0f64;
         for (m, out) in nodes.chunks_exact(dim).zip(proj.chunks_exact_mut(K + 1)) {
             let p: Vec<f64> = basis
                 .chunks_exact(dim)
@@ -113,15 +114,17 @@ impl Bound {
                 out[j] = p[j] as f32;
             }
             out[K] = q2.sqrt() as f32;
-            max_norm = max_norm.max(m.iter().map(|v| v * v).sum::<f64>().sqrt());
         }
+        // The norms the search ranks by (padding's +∞ left out).
+        let max_norm = blocked.norms[..blocked.n_nodes]
+            .iter()
+            .fold(0f64, |a, &n| a.max(f64::from(n)))
+            .sqrt();
         let basis: Vec<f32> = basis.iter().map(|&v| v as f32).collect();
         Some(Bound {
             basis: Blocked::from_node_major(&basis, dim, &vec![0.0; dim]),
             proj: Blocked::from_node_major(&proj, K + 1, &[0.0; K + 1]),
             max_norm,
-            margin: margin(dim),
-            tol: tol(dim),
         })
     }
 
@@ -149,6 +152,7 @@ impl Bound {
                 x2[f] = fmadd(col[f], col[f], x2[f]);
             }
         }
+        let (tol, rel) = (tol(dim), margin(dim));
         let mut xp = [0f32; (K + 1) * TILE];
         let mut margin = [0f64; TILE];
         for f in 0..TILE {
@@ -157,8 +161,8 @@ impl Bound {
             for j in 0..K {
                 xp[j * TILE + f] = px[f][0][j];
             }
-            xp[K * TILE + f] = ((x2 - p2).max(0.0) + self.tol * x2).sqrt() as f32;
-            margin[f] = self.margin * self.max_norm * (self.max_norm + x2.sqrt());
+            xp[K * TILE + f] = ((x2 - p2).max(0.0) + tol * x2).sqrt() as f32;
+            margin[f] = rel * self.max_norm * (self.max_norm + x2.sqrt());
         }
         (xp, margin)
     }
@@ -240,19 +244,6 @@ fn min_score(norms: &[f32; LANES], dots: &[f32; LANES]) -> f32 {
     super::kernels::min_score(norms, dots)
 }
 
-/// The real nodes' vectors (centred as in the search) in f64, node-major.
-fn node_vectors(blocked: &Blocked) -> Vec<f64> {
-    let dim = blocked.dim;
-    let mut out = vec![0f64; blocked.n_nodes * dim];
-    for (n, v) in out.chunks_exact_mut(dim).enumerate() {
-        let col = blocked.block(n / LANES);
-        for (d, o) in v.iter_mut().enumerate() {
-            *o = col[d * LANES + n % LANES] as f64;
-        }
-    }
-    out
-}
-
 /// `K` orthonormal directions (`K × dim`, one after the other) spanning about the top principal
 /// subspace of node-major `nodes`, by subspace iteration on their scatter matrix. Any
 /// orthonormal set keeps the bound valid; this one makes it tight. Directions the nodes do not
@@ -318,21 +309,18 @@ fn orthonormal(candidates: impl Iterator<Item = Vec<f64>>, dim: usize) -> Vec<Ve
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::bmu::BmuSearcher;
+    use crate::bmu::{BmuSearcher, transpose_tile};
     use crate::map::Map;
 
-    /// A deterministic value in [-1, 1) per index and seed.
-    fn noise(i: usize, seed: u64) -> f32 {
-        let mut s = (i as u64 ^ seed.wrapping_mul(0x9e37_79b9_7f4a_7c15)).wrapping_add(1);
-        s ^= s >> 33;
-        s = s.wrapping_mul(0xff51_afd7_ed55_8ccd);
-        s ^= s >> 33;
-        (s >> 40) as f32 / (1u64 << 23) as f32 - 1.0
+    /// `n` values in [-1, 1) from the BMU tests' generator.
+    fn values(n: usize, seed: u64) -> Vec<f32> {
+        crate::bmu::tests::lcg_map(1, n, 1, seed).nodes
     }
 
     /// A map like a trained one: nodes vary smoothly over the grid in a few directions of a
     /// `dim`-dimensional space, plus a little per-node noise.
     fn smooth_map(nx: usize, ny: usize, dim: usize) -> Map {
+        let noise = values(nx * ny * dim, 1);
         let mut nodes = Vec::with_capacity(nx * ny * dim);
         for y in 0..ny {
             for x in 0..nx {
@@ -343,7 +331,7 @@ mod tests {
                         (3.0 * u + w).sin() * 2.0
                             + (2.0 * v - w).cos() * 1.5
                             + (u * v * 5.0 + w).sin()
-                            + 0.05 * noise(nodes.len(), 1),
+                            + 0.05 * noise[nodes.len()],
                     );
                 }
             }
@@ -353,11 +341,12 @@ mod tests {
 
     /// Frames near the nodes (a node plus noise), along a path over the grid, as a take's.
     fn frames_near(map: &Map, n: usize, spread: f32) -> Vec<f32> {
+        let noise = values(n * map.dim, 2);
         let mut out = Vec::with_capacity(n * map.dim);
         for i in 0..n {
             let node = (i / 3 * 7) % map.len();
             for (d, &m) in map.node(node).iter().enumerate() {
-                out.push(m + spread * noise(i * map.dim + d, 2));
+                out.push(m + spread * noise[i * map.dim + d]);
             }
         }
         out
@@ -380,11 +369,7 @@ mod tests {
         let mut scratch = bound.scratch(&s.blocked);
         let mut xt = vec![0f32; map.dim * TILE];
         for tile in frames.chunks_exact(map.dim * TILE) {
-            for d in 0..map.dim {
-                for f in 0..TILE {
-                    xt[d * TILE + f] = tile[f * map.dim + d] - s.center[d];
-                }
-            }
+            transpose_tile(tile, &s.center, &mut xt);
             scratch.on = true;
             bound.argmin_tile(&s.blocked, &xt, &mut scratch);
         }
@@ -410,9 +395,16 @@ mod tests {
     #[test]
     fn random_maps_and_frames_get_the_same_nodes() {
         for (nx, ny, dim, seed) in [(12, 11, 39, 3), (21, 21, 57, 4), (7, 30, 100, 5)] {
-            let nodes = (0..nx * ny * dim).map(|i| noise(i, seed)).collect();
-            let map = Map { nx, ny, dim, nodes };
-            let frames: Vec<f32> = (0..997 * dim).map(|i| 1.5 * noise(i, seed + 9)).collect();
+            let map = Map {
+                nx,
+                ny,
+                dim,
+                nodes: values(nx * ny * dim, seed),
+            };
+            let frames: Vec<f32> = values(997 * dim, seed + 9)
+                .iter()
+                .map(|v| 1.5 * v)
+                .collect();
             check(&map, &frames);
             check(&map, &frames_near(&map, 500, 0.01));
         }
@@ -446,31 +438,6 @@ mod tests {
         check(&map, &bad);
     }
 
-    /// Single-thread cost per frame in cache, pruned against exhaustive; run with
-    /// `cargo test --release -p motionmap-engine --lib prune::tests::cost -- --ignored --nocapture`.
-    #[test]
-    #[ignore]
-    fn cost() {
-        let map = smooth_map(21, 21, 57);
-        let frames = frames_near(&map, 6000, 0.05);
-        let s = BmuSearcher::new(&map);
-        let mut out = vec![0u32; 6000];
-        for _ in 0..3 {
-            let t = std::time::Instant::now();
-            for _ in 0..50 {
-                s.blocked.bmus_into(&frames, &s.center, &mut out);
-            }
-            let ex = t.elapsed().as_secs_f64() / 300_000.0 * 1e9;
-            let t = std::time::Instant::now();
-            for _ in 0..50 {
-                s.bmus_into(&frames, &mut out);
-            }
-            let pr = t.elapsed().as_secs_f64() / 300_000.0 * 1e9;
-            eprintln!("exhaustive {ex:.0} ns/frame, pruned {pr:.0} ns/frame");
-        }
-        eprintln!("share {:.3}", check(&map, &frames));
-    }
-
     #[test]
     fn the_bound_is_below_every_score() {
         let map = smooth_map(21, 21, 57);
@@ -478,11 +445,7 @@ mod tests {
         let bound = s.bound.as_ref().unwrap();
         let frames = frames_near(&map, TILE, 0.5);
         let mut xt = vec![0f32; map.dim * TILE];
-        for d in 0..map.dim {
-            for f in 0..TILE {
-                xt[d * TILE + f] = frames[f * map.dim + d] - s.center[d];
-            }
-        }
+        transpose_tile(&frames, &s.center, &mut xt);
         let (xp, _) = bound.lift(map.dim, &xt);
         let (mut exact, mut lbs) = ([[[0f32; LANES]; 1]; TILE], [[[0f32; LANES]; 1]; TILE]);
         let mut below = 0;

@@ -32,7 +32,7 @@ fn assert_near_min(map: &Map, x: &[f32], got: u32) {
     );
 }
 
-fn lcg_map(nx: usize, ny: usize, dim: usize, seed: u64) -> Map {
+pub(super) fn lcg_map(nx: usize, ny: usize, dim: usize, seed: u64) -> Map {
     let mut s = seed;
     let nodes = (0..nx * ny * dim)
         .map(|_| {

@@ -69,6 +69,19 @@ fn stages(label: &str, files: &[PathBuf]) -> Vec<Vec<f32>> {
     let t = Instant::now();
     let bmus: Vec<Vec<u32>> = vectors.iter().map(|v| searcher.bmus(v)).collect();
     let bmu = t.elapsed();
+    // The same nodes without the bound that skips blocks: the same-run baseline, on this
+    // archive's own map (the bound's 12 directions were chosen on the shared takes' map).
+    let t = Instant::now();
+    let exhaustive: Vec<Vec<u32>> = vectors
+        .iter()
+        .map(|v| searcher.bmus_exhaustive(v))
+        .collect();
+    let bmu_exhaustive = t.elapsed();
+    assert_eq!(
+        bmus, exhaustive,
+        "{label}: the pruned and exhaustive searches differ"
+    );
+    drop(exhaustive);
     let dir = temp_dir("bench-store");
     let store = Store::open(&dir.join("s.redb")).unwrap();
     let t = Instant::now();
@@ -132,6 +145,10 @@ fn stages(label: &str, files: &[PathBuf]) -> Vec<Vec<f32>> {
         "| BMU ({} nodes) | {bmu:.2?} | {} frames |",
         map.len(),
         rate(frames, bmu)
+    );
+    println!(
+        "| BMU, exhaustive (every node scored) | {bmu_exhaustive:.2?} | {} frames |",
+        rate(frames, bmu_exhaustive)
     );
     println!(
         "| store (one transaction per take) | {store_t:.2?} | {} frames |",

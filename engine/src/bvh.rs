@@ -520,12 +520,13 @@ const POW10: [f64; 23] = [
     1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
 ];
 
-/// Parses a decimal number starting at `*i`, advancing `*i` past it. The fast path is exact
-/// for up to 15 significant digits and exponents within ±22 (all real BVH data); anything else
-/// goes through the standard library. Non-finite values are refused.
+/// Parses a decimal number starting at `*i`, advancing `*i` past it. The fast path (a
+/// mantissa below 2^53 and a power of ten within ±22, as in all real BVH data) is exact: both
+/// are exact doubles, so one product or quotient is the correctly rounded value; anything else
+/// goes through the standard library. Either way the value is the double the text names,
+/// rounded to f32. Non-finite values are refused.
 fn fast_number(s: &[u8], i: &mut usize) -> Option<f32> {
     let start = *i;
-    let n = s.len();
     let mut j = start;
     let neg = match s.get(j) {
         Some(b'-') => {
@@ -538,40 +539,22 @@ fn fast_number(s: &[u8], i: &mut usize) -> Option<f32> {
         }
         _ => false,
     };
+    // Up to 19 digits fit a u64; a longer mantissa takes the slow path.
     let mut mant: u64 = 0;
-    let mut digits = 0u32;
-    let mut exp10: i32 = 0;
-    let mut any = false;
-    while j < n && s[j].is_ascii_digit() {
-        if digits < 19 {
-            mant = mant * 10 + (s[j] - b'0') as u64;
-            if mant != 0 {
-                digits += 1;
-            }
-        } else {
-            exp10 += 1;
-        }
-        any = true;
-        j += 1;
+    let int_start = j;
+    j = digits(s, j, &mut mant);
+    let int_digits = j - int_start;
+    let mut frac_digits = 0;
+    if s.get(j) == Some(&b'.') {
+        let frac_start = j + 1;
+        j = digits(s, frac_start, &mut mant);
+        frac_digits = j - frac_start;
     }
-    if j < n && s[j] == b'.' {
-        j += 1;
-        while j < n && s[j].is_ascii_digit() {
-            if digits < 19 {
-                mant = mant * 10 + (s[j] - b'0') as u64;
-                if mant != 0 {
-                    digits += 1;
-                }
-                exp10 -= 1;
-            }
-            any = true;
-            j += 1;
-        }
-    }
-    if !any {
+    if int_digits + frac_digits == 0 {
         return None;
     }
-    if j < n && (s[j] == b'e' || s[j] == b'E') {
+    let mut exp10 = -(frac_digits as i32);
+    if matches!(s.get(j), Some(b'e' | b'E')) {
         j += 1;
         let eneg = match s.get(j) {
             Some(b'-') => {
@@ -585,22 +568,22 @@ fn fast_number(s: &[u8], i: &mut usize) -> Option<f32> {
             _ => false,
         };
         let mut e: i32 = 0;
-        let mut edigits = false;
-        while j < n && s[j].is_ascii_digit() {
-            e = e.saturating_mul(10).saturating_add((s[j] - b'0') as i32);
-            edigits = true;
+        let e_start = j;
+        while let Some(d) = s.get(j).map(|b| b.wrapping_sub(b'0')).filter(|d| *d <= 9) {
+            e = e.saturating_mul(10).saturating_add(d as i32);
             j += 1;
         }
-        if !edigits {
+        if j == e_start {
             return None;
         }
         exp10 = exp10.saturating_add(if eneg { -e } else { e });
     }
-    if j < n && !matches!(s[j], b' ' | b'\t' | b'\r' | b'\n' | b',') {
+    if j < s.len() && !matches!(s[j], b' ' | b'\t' | b'\r' | b'\n' | b',') {
         return None;
     }
     *i = j;
-    let v = if digits <= 15 && exp10.unsigned_abs() <= 22 {
+    let fast = int_digits + frac_digits <= 19 && mant < 1 << 53 && exp10.unsigned_abs() <= 22;
+    let v = if fast {
         let m = mant as f64;
         if exp10 >= 0 {
             m * POW10[exp10 as usize]
@@ -613,6 +596,21 @@ fn fast_number(s: &[u8], i: &mut usize) -> Option<f32> {
     };
     let v = if neg { -v } else { v } as f32;
     v.is_finite().then_some(v)
+}
+
+/// Reads the decimal digits from `s[j..]` into `mant` (wrapping past 19 digits: the caller
+/// then takes the slow path) and returns where they end.
+#[inline]
+fn digits(s: &[u8], mut j: usize, mant: &mut u64) -> usize {
+    while let Some(&b) = s.get(j) {
+        let d = b.wrapping_sub(b'0');
+        if d > 9 {
+            break;
+        }
+        *mant = mant.wrapping_mul(10).wrapping_add(d as u64);
+        j += 1;
+    }
+    j
 }
 
 /// Parses a single number token (header fields; also the ASF/AMC reader's numbers).
@@ -755,6 +753,33 @@ mod tests {
         assert_eq!(part.data, full.data[9..]);
         assert!(cut(text.as_bytes(), 2, 3).is_err());
         assert!(cut(text.as_bytes(), 2, 1).is_err());
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(4000))]
+        #[test]
+        fn numbers_are_the_double_they_name_rounded_to_f32(
+            int in "[0-9]{0,12}",
+            frac in proptest::option::of("[0-9]{0,12}"),
+            exp in proptest::option::of(-40i32..40),
+            neg in proptest::bool::ANY,
+        ) {
+            let mut text = format!("{}{int}", if neg { "-" } else { "" });
+            if let Some(f) = &frac {
+                text += &format!(".{f}");
+            }
+            if let Some(e) = exp {
+                text += &format!("e{e}");
+            }
+            let want = text.parse::<f64>().ok().map(|v| v as f32).filter(|v| v.is_finite());
+            let digits = int.len() + frac.as_ref().map_or(0, String::len);
+            let got = parse_number(text.as_bytes());
+            if digits == 0 {
+                proptest::prop_assert_eq!(got, None, "{}", text);
+            } else {
+                proptest::prop_assert_eq!(got, want, "{}", text);
+            }
+        }
     }
 
     proptest::proptest! {

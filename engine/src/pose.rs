@@ -83,13 +83,15 @@ pub struct RigMap {
     pub body_length: f32,
 }
 
-fn axis_rotation(ch: Channel, degrees: f32) -> Mat3 {
-    let r = degrees.to_radians();
-    match ch.axis() {
-        0 => Mat3::from_rotation_x(r),
-        1 => Mat3::from_rotation_y(r),
-        _ => Mat3::from_rotation_z(r),
-    }
+/// `r` times the rotation by `degrees` about channel `ch`'s axis: only the other two columns
+/// change, so this is 12 multiplications where a matrix product is 27.
+fn rotate_about(r: &mut Mat3, ch: Channel, degrees: f32) {
+    let (s, c) = degrees.to_radians().sin_cos();
+    let a = ch.axis();
+    let (i, j) = ((a + 1) % 3, (a + 2) % 3);
+    let (ci, cj) = (r.col(i), r.col(j));
+    *r.col_mut(i) = ci * c + cj * s;
+    *r.col_mut(j) = cj * c - ci * s;
 }
 
 /// World positions of every joint for one frame's channel values (`None`: the rest pose,
@@ -110,28 +112,24 @@ pub fn world_transforms(
     rots.clear();
     for joint in &skel.joints {
         let mut t = joint.offset;
-        let mut r = Mat3::IDENTITY;
+        // The world rotation is the parent's times each channel's rotation in channel order,
+        // applied to the parent's directly.
+        let mut r = joint.parent.map_or(Mat3::IDENTITY, |p| rots[p]);
         if let Some(values) = frame {
             for (k, &ch) in joint.channels.iter().enumerate() {
                 let v = values[joint.first_channel + k];
                 if ch.is_rotation() {
-                    r *= axis_rotation(ch, v);
+                    rotate_about(&mut r, ch, v);
                 } else {
                     t[ch.axis()] = v;
                 }
             }
         }
         match joint.parent {
-            Some(p) => {
-                let (pr, pp) = (rots[p], out[p]);
-                out.push(pp + pr * t);
-                rots.push(pr * r);
-            }
-            None => {
-                out.push(t);
-                rots.push(r);
-            }
+            Some(p) => out.push(out[p] + rots[p] * t),
+            None => out.push(t),
         }
+        rots.push(r);
     }
 }
 
@@ -229,6 +227,15 @@ pub fn posture_vectors(motion: &Motion) -> Result<Vec<f32>, PoseError> {
 
 /// [`posture_vectors`] with a studio's joint-name `aliases`.
 pub fn posture_vectors_with(motion: &Motion, aliases: &Aliases) -> Result<Vec<f32>, PoseError> {
+    posture_vectors_and_points(motion, aliases).map(|(v, _)| v)
+}
+
+/// [`posture_vectors_with`] and every frame's [`world_points`], from one rig mapping and one
+/// forward-kinematics pass (indexing needs both: the vectors and the facts track).
+pub fn posture_vectors_and_points(
+    motion: &Motion,
+    aliases: &Aliases,
+) -> Result<(Vec<f32>, Vec<[Vec3; POINTS.len()]>), PoseError> {
     if motion.frames > MAX_FRAMES {
         return Err(PoseError::TooLong {
             frames: motion.frames,
@@ -246,17 +253,24 @@ pub fn posture_vectors_with(motion: &Motion, aliases: &Aliases) -> Result<Vec<f3
     // The pelvis (up axis to +Y) and the heading of every frame, for the travel velocities.
     let mut root = vec![Vec3::ZERO; n];
     let mut heading = vec![Quat::IDENTITY; n];
+    let mut world = vec![[Vec3::ZERO; POINTS.len()]; n];
+    let scale = 1.0 / rig.body_length;
     const CHUNK: usize = 64;
     out.par_chunks_mut(DIM * CHUNK)
         .zip(root.par_chunks_mut(CHUNK))
         .zip(heading.par_chunks_mut(CHUNK))
+        .zip(world.par_chunks_mut(CHUNK))
         .enumerate()
-        .for_each(|(chunk, ((rows, roots), heads))| {
+        .for_each(|(chunk, (((rows, roots), heads), world))| {
             let (mut pos, mut rot) = (Vec::new(), Vec::new());
             for (k, row) in rows.chunks_exact_mut(DIM).enumerate() {
                 let f = chunk * CHUNK + k;
                 world_transforms(&motion.skeleton, Some(motion.frame(f)), &mut pos, &mut rot);
                 let points = rig.mapping.positions(&pos, &rot);
+                // As `world_points` draws them.
+                for (out, p) in world[k].iter_mut().zip(points) {
+                    *out = rig.up_to_y * p * scale;
+                }
                 heads[k] = posture_of(&rig, &points, &mut row[..POSTURE_DIM]);
                 roots[k] = rig.up_to_y * points[0];
             }
@@ -286,7 +300,7 @@ pub fn posture_vectors_with(motion: &Motion, aliases: &Aliases) -> Result<Vec<f3
         }
         row[POSTURE_DIM..].copy_from_slice(&(v * TRAVEL_WEIGHT).to_array());
     }
-    Ok(out)
+    Ok((out, world))
 }
 
 /// Most frames one [`world_points`] call returns (a player's request is cut to this).
@@ -438,6 +452,24 @@ mod tests {
     }
 
     #[test]
+    fn forward_kinematics_is_the_product_of_the_channel_rotations() {
+        let m = bvh::parse(TINY.as_bytes()).unwrap();
+        let (mut pos, mut rot) = (Vec::new(), Vec::new());
+        let frame = [4.0, -2.0, 7.0, 33.0, -71.0, 128.0, -15.0, 62.0, 170.0];
+        world_transforms(&m.skeleton, Some(&frame), &mut pos, &mut rot);
+        let local = |z: f32, x: f32, y: f32| {
+            Mat3::from_rotation_z(z.to_radians())
+                * Mat3::from_rotation_x(x.to_radians())
+                * Mat3::from_rotation_y(y.to_radians())
+        };
+        let root = local(33.0, -71.0, 128.0);
+        let chest = root * local(-15.0, 62.0, 170.0);
+        assert!(rot[0].abs_diff_eq(root, 1e-5) && rot[1].abs_diff_eq(chest, 1e-5));
+        let at = Vec3::new(4.0, -2.0, 7.0) + root * Vec3::new(0.0, 10.0, 0.0);
+        assert!((pos[1] - at).length() < 1e-4, "{:?} {at:?}", pos[1]);
+    }
+
+    #[test]
     fn unmapped_rig_names_the_missing_points_and_the_joints() {
         let m = bvh::parse(TINY.as_bytes()).unwrap();
         let e = map_rig(&m).unwrap_err();
@@ -480,6 +512,23 @@ mod overflow_tests {
             .collect::<Vec<_>>()
             .join(" ");
         bvh::parse((lines.join("\n") + "\n").as_bytes()).unwrap()
+    }
+
+    #[test]
+    fn one_pass_gives_the_vectors_and_the_points_a_player_draws() {
+        for rig in [Rig::Bandai, Rig::Cmu, Rig::Mixamo, Rig::ZUp] {
+            let spec = TakeSpec::new(
+                rig,
+                vec![Clip {
+                    action: Action::Walk,
+                    frames: 150,
+                }],
+            );
+            let m = bvh::parse(synth::take(&spec).as_bytes()).unwrap();
+            let (vectors, points) = posture_vectors_and_points(&m, &Aliases::none()).unwrap();
+            assert_eq!(vectors, posture_vectors(&m).unwrap());
+            assert_eq!(points, world_points(&m, &Aliases::none(), 0..m.frames).unwrap());
+        }
     }
 
     #[test]

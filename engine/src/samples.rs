@@ -257,14 +257,16 @@ struct Counter {
 }
 
 impl Counter {
-    fn scan(&mut self, vectors: &[f32]) {
+    /// [`SampleSet::add_take`] until the count passes the cap.
+    fn scan(&mut self, file: u32, vectors: &[f32]) {
         let dim = self.set.dim;
-        for x in vectors.chunks_exact(dim) {
+        for (frame, x) in vectors.chunks_exact(dim).enumerate() {
             if self.over {
                 return;
             }
             if !self.set.covers(x) {
-                self.set.push(x, Source { file: 0, frame: 0 });
+                let frame = frame as u32;
+                self.set.push(x, Source { file, frame });
                 self.over = self.set.len() > self.cap;
             }
         }
@@ -284,6 +286,15 @@ fn counts_capped(
     takes: &dyn TakeSource,
     cap: usize,
 ) -> Vec<Option<usize>> {
+    counted(dim, eps, takes, cap)
+        .iter()
+        .map(Counter::count)
+        .collect()
+}
+
+/// The counters behind [`counts_capped`]: each one's set is [`select`]'s at its ε, where its
+/// count did not pass the cap.
+fn counted(dim: usize, eps: &[f32], takes: &dyn TakeSource, cap: usize) -> Vec<Counter> {
     use rayon::prelude::*;
     let mut counters: Vec<Counter> = eps
         .iter()
@@ -293,13 +304,13 @@ fn counts_capped(
             over: false,
         })
         .collect();
-    takes.visit(&mut |_, vectors| {
+    takes.visit(&mut |file, vectors| {
         counters
             .par_iter_mut()
             .filter(|c| !c.over)
-            .for_each(|c| c.scan(vectors));
+            .for_each(|c| c.scan(file, vectors));
     });
-    counters.iter().map(Counter::count).collect()
+    counters
 }
 
 /// Frames of the subsample the coarse search for ε runs on (every k-th frame of a larger
@@ -355,8 +366,33 @@ pub fn eps_for_target_streamed(
     takes: &dyn TakeSource,
     target: usize,
 ) -> f32 {
+    search_streamed(dim, frames, takes, target).0
+}
+
+/// [`select`] at the ε [`eps_for_target_streamed`] finds. The set a pass over every frame
+/// counted at that ε is that selection, so it is kept rather than selected again (one pass
+/// over the archive fewer: its store read and the scan on one core).
+pub fn select_for_target_streamed(
+    dim: usize,
+    frames: usize,
+    takes: &dyn TakeSource,
+    target: usize,
+) -> SampleSet {
+    match search_streamed(dim, frames, takes, target) {
+        (_, Some(set)) => set,
+        (eps, None) => select_streamed(dim, eps, takes),
+    }
+}
+
+/// [`eps_for_target_streamed`], with [`select`]'s set at that ε when a full pass counted it.
+fn search_streamed(
+    dim: usize,
+    frames: usize,
+    takes: &dyn TakeSource,
+    target: usize,
+) -> (f32, Option<SampleSet>) {
     if target == 0 || frames == 0 || dim == 0 {
-        return 0.0;
+        return (0.0, None);
     }
     let k = frames.div_ceil(COARSE_FRAMES);
     let mut thinned: Vec<f32> = Vec::with_capacity(frames.div_ceil(k) * dim);
@@ -377,11 +413,12 @@ pub fn eps_for_target_streamed(
     let coarse: &[(u32, &[f32])] = &[(0, thinned.as_slice())];
     let (lo, _) = search(dim, coarse, target, (0.0, top), 40, tolerance);
     if k == 1 {
-        return lo;
+        return (lo, None);
     }
     // Bracket from the lower bound upwards, then narrow, on every frame.
     let mut range = (lo, lo);
     let mut best = (usize::MAX, lo);
+    let mut best_set: Option<SampleSet> = None;
     let mut step = 0.05f32;
     let mut passes = 0;
     while passes < FULL_PASSES {
@@ -392,11 +429,19 @@ pub fn eps_for_target_streamed(
                 .map(|i| (range.0 * (1.0 + step * i as f32)).min(top))
                 .collect()
         };
-        let counts = counts_capped(dim, &points, takes, cap_of(target));
+        let counters = counted(dim, &points, takes, cap_of(target));
+        let counts: Vec<Option<usize>> = counters.iter().map(Counter::count).collect();
         passes += 1;
+        let was = best;
         let (next, found) = narrow(range, &points, &counts, target, &mut best);
+        if best != was {
+            best_set = counters
+                .into_iter()
+                .find(|c| c.set.eps == best.1 && !c.over)
+                .map(|c| c.set);
+        }
         if found <= tolerance {
-            return best.1;
+            return (best.1, best_set);
         }
         if next.1 > next.0 || range.1 > range.0 {
             range = next;
@@ -406,7 +451,7 @@ pub fn eps_for_target_streamed(
             step *= 4.0;
         }
     }
-    best.1
+    (best.1, best_set)
 }
 
 /// `n` thresholds evenly inside `(lo, hi)`.
@@ -562,9 +607,15 @@ mod tests {
         const { assert!(150_000 > COARSE_FRAMES) };
         for target in [300, 1500] {
             let eps = eps_for_target(dim, &refs, target);
-            let n = select(dim, eps, &refs).len();
+            let chosen = select(dim, eps, &refs);
+            let n = chosen.len();
             let most = (target as f64 * TOLERANCE) as usize + 2;
             assert!(n.abs_diff(target) <= most, "{target}: {n}");
+            // The set a full pass counted is the selection at that ε, sources and all.
+            let kept = select_for_target_streamed(dim, 150_000, &refs.as_slice(), target);
+            assert_eq!(kept.eps(), eps);
+            assert_eq!(kept.sources(), chosen.sources());
+            assert_eq!(kept.vectors(), chosen.vectors());
         }
     }
 

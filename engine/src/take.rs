@@ -171,11 +171,10 @@ pub fn posture_vectors(
         Ok(takes) => takes
             .into_iter()
             .map(|(key, m)| {
-                let vectors = crate::pose::posture_vectors_with(&m, aliases)
-                    .and_then(|v| {
-                        let points = crate::pose::world_points(&m, aliases, 0..m.frames)?;
+                let vectors = crate::pose::posture_vectors_and_points(&m, aliases)
+                    .map(|(v, points)| {
                         let track = crate::facts::Track::new(&points, m.frame_time);
-                        Ok((m.frames, m.frame_time, v, track))
+                        (m.frames, m.frame_time, v, track)
                     })
                     .map_err(|e| format!("{key}: {e}"));
                 (key, vectors)

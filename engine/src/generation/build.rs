@@ -49,16 +49,15 @@ impl TrainSpec {
     }
 }
 
-/// The training samples of `takes` (`frames` frames of `dim` floats in all): the ε that gives
-/// about `target` samples ([`samples::eps_for_target_streamed`]), then the selection at it.
+/// The training samples of `takes` (`frames` frames of `dim` floats in all): the selection at
+/// the ε that gives about `target` samples ([`samples::select_for_target_streamed`]).
 pub fn select_samples(
     dim: usize,
     frames: usize,
     takes: &dyn TakeSource,
     target: usize,
 ) -> SampleSet {
-    let eps = samples::eps_for_target_streamed(dim, frames, takes, target);
-    samples::select_streamed(dim, eps, takes)
+    samples::select_for_target_streamed(dim, frames, takes, target)
 }
 
 /// A map trained on a sample set, before it is a generation.

@@ -23,6 +23,9 @@ use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+#[path = "pipeline/restart.rs"]
+mod restart;
+
 fn rate(n: usize, d: Duration) -> String {
     let r = n as f64 / d.as_secs_f64();
     if r > 1e6 {
@@ -370,7 +373,15 @@ fn log_figure(log: &str, line: &str, key: &str) -> Option<f64> {
 }
 
 /// The daemon's cold start on `archive` until settled: one row of the scaling table.
-async fn cold_start_row(label: &str, archive: &Path, files: usize, flags: &[&str]) {
+/// The cold start of the release daemon on `archive` (`files` takes) as a row of the scaling
+/// table; with `restarts`, its restarts after ([`restart::restart_rows`]) are returned.
+async fn cold_start_row(
+    label: &str,
+    archive: &Path,
+    files: usize,
+    flags: &[&str],
+    restarts: bool,
+) -> String {
     let landed = archive.join("landed-by-bench.bvh");
     let _ = std::fs::remove_file(&landed);
     let dir = temp_dir("bench-scale");
@@ -412,15 +423,28 @@ async fn cold_start_row(label: &str, archive: &Path, files: usize, flags: &[&str
         lat.frames,
         lat.clip,
         peak_rss_kib(daemon.pid()) as f64 / 1024.0,
-        std::fs::read_to_string("/proc/loadavg")
-            .unwrap_or_default()
-            .split_whitespace()
-            .next()
-            .unwrap_or("?"),
+        load(),
     );
-    drop(daemon);
     let _ = std::fs::remove_file(&landed);
+    let rows = match restarts {
+        true => restart::restart_rows(label, archive, &db, s.files_indexed, daemon).await,
+        false => {
+            drop(daemon);
+            String::new()
+        }
+    };
     let _ = std::fs::remove_dir_all(&dir);
+    rows
+}
+
+/// The 1-minute load average.
+fn load() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .unwrap_or_default()
+        .split_whitespace()
+        .next()
+        .unwrap_or("?")
+        .to_string()
 }
 
 /// Search latencies over gRPC, p99 in ms, each over up to 200 takes (3 rounds): the T = 0
@@ -551,20 +575,20 @@ async fn scaling() {
         let files = shared_takes().expect("the shared takes");
         (files[0].parent().unwrap().to_path_buf(), files.len())
     };
-    cold_start_row("shared Bandai-1", &shared_dir, shared, &[]).await;
+    let mut restarts = cold_start_row("shared Bandai-1", &shared_dir, shared, &[], true).await;
     let hdm05 = motionmap_testkit::shared_hdm05_dir().expect("the shared HDM05 takes");
     let amc = count_amc(&hdm05);
-    cold_start_row("shared HDM05 (ASF/AMC)", &hdm05, amc, &[]).await;
+    restarts += &cold_start_row("shared HDM05 (ASF/AMC)", &hdm05, amc, &[], true).await;
     let (dir, files) = mixed_archive();
-    cold_start_row("mixed 80 k (shared + synthetic)", &dir, files, &[]).await;
+    restarts += &cold_start_row("mixed 80 k (shared + synthetic)", &dir, files, &[], true).await;
     // MM_SCALE_EPOCHS=1000: the same two archives with that many epochs (the batch default
     // before issue 14 was 1000, linear cooling), for a before/after in one run.
     if let Ok(e) = std::env::var("MM_SCALE_EPOCHS") {
         let flags = ["--epochs", e.as_str()];
         let shared_label = format!("shared Bandai-1, --epochs {e}");
-        cold_start_row(&shared_label, &shared_dir, shared, &flags).await;
+        cold_start_row(&shared_label, &shared_dir, shared, &flags, false).await;
         let mixed_label = format!("mixed 80 k, --epochs {e}");
-        cold_start_row(&mixed_label, &dir, files, &flags).await;
+        cold_start_row(&mixed_label, &dir, files, &flags, false).await;
     }
     let sizes: Vec<usize> = std::env::var("MM_SCALE_FRAMES")
         .ok()
@@ -572,7 +596,8 @@ async fn scaling() {
         .unwrap_or_else(|| vec![100_000, 300_000, 1_000_000, 2_000_000, 5_000_000]);
     for &frames in &sizes {
         let (dir, files) = scale_archive(frames);
-        cold_start_row(&format!("{:.1} M", frames as f64 / 1e6), &dir, files, &[]).await;
+        let label = format!("{:.1} M", frames as f64 / 1e6);
+        restarts += &cold_start_row(&label, &dir, files, &[], true).await;
     }
     // Many short takes, every one's bytes distinct (MM_SCALE_SHORT=5000000 for one size).
     let short: Vec<usize> = std::env::var("MM_SCALE_SHORT")
@@ -586,8 +611,9 @@ async fn scaling() {
             frames as f64 / 1e6,
             motionmap_testkit::SHORT_TAKE_FRAMES
         );
-        cold_start_row(&label, &dir, files, &[]).await;
+        restarts += &cold_start_row(&label, &dir, files, &[], true).await;
     }
+    println!("\n{}\n{restarts}", restart::HEADER);
 }
 
 #[tokio::main]

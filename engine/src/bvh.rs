@@ -588,7 +588,7 @@ fn fast_number(s: &[u8], i: &mut usize) -> Option<f32> {
         if exp10 >= 0 {
             m * POW10[exp10 as usize]
         } else {
-            m / POW10[(-exp10) as usize]
+            scaled_down(m, (-exp10) as usize)
         }
     } else {
         let text = std::str::from_utf8(&s[start..j]).ok()?;
@@ -597,6 +597,29 @@ fn fast_number(s: &[u8], i: &mut usize) -> Option<f32> {
     let v = if neg { -v } else { v } as f32;
     v.is_finite().then_some(v)
 }
+
+/// `m / 10^k` as the f32 that the exact double quotient rounds to. A product with the
+/// double nearest `10^-k` is within 2 units in the last place of that quotient and a
+/// division costs as much as the rest of the number: the product is kept unless the bits the
+/// f32 drops are so near half a unit that the small error could round it the other way
+/// (then the quotient is computed). `m` is below 2^53 and `k` at most 22, so the value is a
+/// normal f32 or zero and the f32 drops the low 29 bits of the double's mantissa.
+#[inline]
+fn scaled_down(m: f64, k: usize) -> f64 {
+    let v = m * NEG_POW10[k];
+    let dropped = v.to_bits() & ((1 << 29) - 1);
+    if dropped.abs_diff(1 << 28) <= 16 {
+        m / POW10[k]
+    } else {
+        v
+    }
+}
+
+/// `10^-k` for k in 0..=22, each the double nearest it.
+const NEG_POW10: [f64; 23] = [
+    1e0, 1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12, 1e-13, 1e-14,
+    1e-15, 1e-16, 1e-17, 1e-18, 1e-19, 1e-20, 1e-21, 1e-22,
+];
 
 /// Reads the decimal digits from `s[j..]` into `mant` (wrapping past 19 digits: the caller
 /// then takes the slow path) and returns where they end.
@@ -737,6 +760,24 @@ mod tests {
             "", "-", ".", "e5", "1e", "1.2.3", "inf", "NaN", "0x10", "1e99",
         ] {
             assert!(parse_number(s.as_bytes()).is_none(), "{s}");
+        }
+    }
+
+    #[test]
+    fn the_product_rounds_to_the_f32_the_quotient_rounds_to() {
+        // A small xorshift: every mantissa size and power the fast path takes.
+        let mut x = 0x9e37_79b9_7f4a_7c15u64;
+        for _ in 0..2_000_000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let m = ((x >> 11) >> (x % 53)) as f64;
+            let k = (x % 23) as usize;
+            assert_eq!(
+                scaled_down(m, k) as f32,
+                (m / POW10[k]) as f32,
+                "{m} / 1e{k}"
+            );
         }
     }
 

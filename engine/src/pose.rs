@@ -527,7 +527,10 @@ mod overflow_tests {
             let m = bvh::parse(synth::take(&spec).as_bytes()).unwrap();
             let (vectors, points) = posture_vectors_and_points(&m, &Aliases::none()).unwrap();
             assert_eq!(vectors, posture_vectors(&m).unwrap());
-            assert_eq!(points, world_points(&m, &Aliases::none(), 0..m.frames).unwrap());
+            assert_eq!(
+                points,
+                world_points(&m, &Aliases::none(), 0..m.frames).unwrap()
+            );
         }
     }
 

@@ -45,6 +45,9 @@ pub struct SampleSet {
     sources: Vec<Source>,
     /// `samples × PIVOTS` distances from each sample to each pivot (pivots = first samples).
     pivot_dist: Vec<f32>,
+    /// Every sample past the pivots as (distance to the first pivot, index), sorted: only
+    /// those within ε of a frame's own distance to it can cover the frame.
+    by_first: Vec<(f32, u32)>,
     last_hit: usize,
 }
 
@@ -57,6 +60,7 @@ impl SampleSet {
             data: Vec::new(),
             sources: Vec::new(),
             pivot_dist: Vec::new(),
+            by_first: Vec::new(),
             last_hit: 0,
         }
     }
@@ -74,6 +78,7 @@ impl SampleSet {
             data,
             sources,
             pivot_dist: Vec::new(),
+            by_first: Vec::new(),
             last_hit: 0,
         };
         set.rebuild_pivots();
@@ -126,6 +131,11 @@ impl SampleSet {
                 self.pivot_dist[i * PIVOTS + p] = dist2(self.sample(i), self.sample(p)).sqrt();
             }
         }
+        self.by_first = (PIVOTS.min(n)..n)
+            .map(|i| (self.pivot_dist[i * PIVOTS], i as u32))
+            .collect();
+        self.by_first
+            .sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         self.last_hit = 0;
     }
 
@@ -151,13 +161,19 @@ impl SampleSet {
         }
         // Slack so that f32 rounding in the bound never prunes a sample the exact test takes.
         let bound = self.eps * (1.0 + 1e-4) + 1e-6;
-        for i in np..n {
-            let pd = &self.pivot_dist[i * PIVOTS..i * PIVOTS + PIVOTS];
-            let mut lb = 0.0f32;
-            for p in 0..PIVOTS {
-                lb = lb.max((dq[p] - pd[p]).abs());
+        let from = self.by_first.partition_point(|&(d, _)| d < dq[0] - bound);
+        for &(d, i) in &self.by_first[from..] {
+            if d > dq[0] + bound {
+                break;
             }
-            if lb <= bound && dist2(x, self.sample(i)) <= eps2 {
+            let i = i as usize;
+            let pd = &self.pivot_dist[i * PIVOTS..i * PIVOTS + PIVOTS];
+            // The pivots' lower bounds, all at once (this loop is the sampler's hot spot).
+            let mut far = false;
+            for p in 0..PIVOTS {
+                far |= (dq[p] - pd[p]).abs() > bound;
+            }
+            if !far && dist2(x, self.sample(i)) <= eps2 {
                 self.last_hit = i;
                 return true;
             }
@@ -178,6 +194,11 @@ impl SampleSet {
                 *r = dist2(x, self.sample(p)).sqrt();
             }
             self.pivot_dist.extend_from_slice(&row);
+            let key = (row[0], i as u32);
+            let at = self
+                .by_first
+                .partition_point(|a| a.0.total_cmp(&key.0).then(a.1.cmp(&key.1)).is_lt());
+            self.by_first.insert(at, key);
         }
         self.last_hit = i;
     }
@@ -237,14 +258,24 @@ pub fn select_streamed(dim: usize, eps: f32, takes: &dyn TakeSource) -> SampleSe
 /// the caller (the daemon reads them from its store one at a time, so a search never holds
 /// more than a bounded subsample of an archive).
 pub trait TakeSource: Sync {
+    /// Calls `f` with every take's id and posture vectors, in order, until `f` returns false.
+    fn visit_while(&self, f: &mut dyn FnMut(u32, &[f32]) -> bool);
+
     /// Calls `f` with every take's id and posture vectors, in order.
-    fn visit(&self, f: &mut dyn FnMut(u32, &[f32]));
+    fn visit(&self, f: &mut dyn FnMut(u32, &[f32])) {
+        self.visit_while(&mut |id, v| {
+            f(id, v);
+            true
+        });
+    }
 }
 
 impl TakeSource for &[(u32, &[f32])] {
-    fn visit(&self, f: &mut dyn FnMut(u32, &[f32])) {
+    fn visit_while(&self, f: &mut dyn FnMut(u32, &[f32]) -> bool) {
         for &(id, v) in self.iter() {
-            f(id, v);
+            if !f(id, v) {
+                return;
+            }
         }
     }
 }
@@ -304,14 +335,35 @@ fn counted(dim: usize, eps: &[f32], takes: &dyn TakeSource, cap: usize) -> Vec<C
             over: false,
         })
         .collect();
-    takes.visit(&mut |file, vectors| {
-        counters
-            .par_iter_mut()
-            .filter(|c| !c.over)
-            .for_each(|c| c.scan(file, vectors));
+    // Takes are gathered a batch at a time and each counter scans the batch on its own
+    // core: one parallel step a short take would cost more than its scan. Once every count
+    // passed the cap the rest of the archive cannot change the answer.
+    let mut batch: Vec<(u32, usize)> = Vec::new();
+    let mut floats: Vec<f32> = Vec::new();
+    let scan =
+        |counters: &mut Vec<Counter>, batch: &mut Vec<(u32, usize)>, floats: &mut Vec<f32>| {
+            counters.par_iter_mut().filter(|c| !c.over).for_each(|c| {
+                let mut at = 0;
+                for &(file, len) in batch.iter() {
+                    c.scan(file, &floats[at..at + len]);
+                    at += len;
+                }
+            });
+            batch.clear();
+            floats.clear();
+            counters.iter().any(|c| !c.over)
+        };
+    takes.visit_while(&mut |file, vectors| {
+        batch.push((file, vectors.len()));
+        floats.extend_from_slice(vectors);
+        floats.len() < COUNT_BATCH_FLOATS || scan(&mut counters, &mut batch, &mut floats)
     });
+    scan(&mut counters, &mut batch, &mut floats);
     counters
 }
+
+/// Posture-vector floats a full counting pass gathers before its counters scan them (4 MB).
+const COUNT_BATCH_FLOATS: usize = 1 << 20;
 
 /// Frames of the subsample the coarse search for ε runs on (every k-th frame of a larger
 /// archive).

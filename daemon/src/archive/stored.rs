@@ -35,7 +35,7 @@ impl<'a> StoredTakes<'a> {
         }
     }
 
-    fn visit_ids(&self, ids: &[FileId], f: &mut dyn FnMut(FileId, &[f32])) {
+    fn visit_ids(&self, ids: &[FileId], f: &mut dyn FnMut(FileId, &[f32]) -> bool) {
         if let Err(e) = self.store.visit_vectors(ids, f) {
             *self.error.lock().unwrap_or_else(|e| e.into_inner()) = Some(e);
         }
@@ -43,14 +43,17 @@ impl<'a> StoredTakes<'a> {
 }
 
 impl TakeSource for StoredTakes<'_> {
-    fn visit(&self, f: &mut dyn FnMut(u32, &[f32])) {
+    fn visit_while(&self, f: &mut dyn FnMut(u32, &[f32]) -> bool) {
         self.visit_ids(&self.ids, f);
     }
 }
 
 impl StoredVectors for StoredTakes<'_> {
     fn visit(&self, ids: &[FileId], f: &mut dyn FnMut(FileId, &[f32])) {
-        self.visit_ids(ids, f);
+        self.visit_ids(ids, &mut |id, v| {
+            f(id, v);
+            true
+        });
     }
 
     fn visit_spans(&self, spans: &[Span], dim: usize, f: &mut dyn FnMut(usize, &[f32])) {

@@ -142,7 +142,10 @@ impl Handle {
         f: impl FnOnce(&WriteTransaction) -> Result<T>,
     ) -> Result<T> {
         let result = self.db().and_then(|db| {
-            let txn = db.begin_write()?;
+            let mut txn = db.begin_write()?;
+            // Each commit records the allocator state (and commits in two phases), so that
+            // opening the file after a kill -9 needs no walk of the whole database.
+            txn.set_quick_repair(true);
             let value = f(&txn)?;
             txn.commit()?;
             Ok(value)

@@ -417,9 +417,14 @@ impl Store {
     }
 
     /// Calls `f` with the stored posture vectors of each of `files` in order (empty for a
-    /// file without any), all read in one transaction through one reused buffer: a retrain
-    /// streams the archive this way instead of holding every frame in memory.
-    pub fn visit_vectors(&self, files: &[u32], f: &mut dyn FnMut(u32, &[f32])) -> Result<()> {
+    /// file without any) until it returns false, all read in one transaction through one
+    /// reused buffer: a retrain streams the archive this way instead of holding every frame
+    /// in memory.
+    pub fn visit_vectors(
+        &self,
+        files: &[u32],
+        f: &mut dyn FnMut(u32, &[f32]) -> bool,
+    ) -> Result<()> {
         // One read transaction; the handle's lock is not held while `f` runs.
         let txn = self.handle.read(|db| Ok(db.begin_read()?))?;
         let table = txn.open_table(VECTORS)?;
@@ -429,7 +434,9 @@ impl Store {
             if let Some(v) = table.get(file)? {
                 decode_f32s_into(v.value(), &mut buf);
             }
-            f(file, &buf);
+            if !f(file, &buf) {
+                break;
+            }
         }
         Ok(())
     }

@@ -141,8 +141,10 @@ fn run_with_faults(
             prop_assert_eq!(view, m.view(), "after {:?} ({:?})", step, result);
         }
     }
+    // After a power loss the disk is a new one, counting from zero: only a run without
+    // faults (whose counts place the fault) needs them exact.
     let end = disk.ops();
-    Ok((end.0 - start.0, end.1 - start.1))
+    Ok((end.0.saturating_sub(start.0), end.1.saturating_sub(start.1)))
 }
 
 proptest! {

@@ -11,7 +11,6 @@ use crate::index::FileId;
 use crate::map::Map;
 use crate::samples::{self, SampleSet, TakeSource};
 use crate::som::{self, Cooling, Init, SomError, TrainConfig, Trainer};
-use rayon::prelude::*;
 use std::collections::HashMap;
 use std::sync::Arc;
 
@@ -89,30 +88,33 @@ pub fn train(
 }
 
 /// The node of every frame of every take `takes` visits. Takes are gathered a batch
-/// ([`NODES_BATCH_FLOATS`]) at a time and the batch's takes mapped in parallel: most takes
-/// are shorter than one parallel task of [`BmuSearcher::bmus`], so mapped one at a time only
-/// one core would work.
+/// ([`NODES_BATCH_FLOATS`]) at a time into one buffer, whose frames [`BmuSearcher::bmus`]
+/// maps in parallel chunks: most takes are shorter than one such chunk, and mapped one call
+/// a take, the per-call set-up and the part tiles cost more than the frames.
 pub fn map_takes(searcher: &BmuSearcher, takes: &dyn TakeSource) -> HashMap<FileId, Arc<[u32]>> {
     let mut nodes: HashMap<FileId, Arc<[u32]>> = HashMap::new();
-    let mut batch: Vec<(FileId, Vec<f32>)> = Vec::new();
-    let mut floats = 0;
-    let map_batch = |batch: &mut Vec<(FileId, Vec<f32>)>, nodes: &mut HashMap<_, _>| {
-        let mapped: Vec<(FileId, Arc<[u32]>)> = batch
-            .par_iter()
-            .map(|(id, vectors)| (*id, searcher.bmus(vectors).into()))
-            .collect();
-        nodes.extend(mapped);
-        batch.clear();
-    };
+    let dim = searcher.dim().max(1);
+    let mut lengths: Vec<(FileId, usize)> = Vec::new();
+    let mut floats: Vec<f32> = Vec::new();
+    let map_batch =
+        |lengths: &mut Vec<(FileId, usize)>, floats: &mut Vec<f32>, nodes: &mut HashMap<_, _>| {
+            let mapped = searcher.bmus(floats);
+            let mut at = 0;
+            for &(id, frames) in lengths.iter() {
+                nodes.insert(id, Arc::from(&mapped[at..at + frames]));
+                at += frames;
+            }
+            lengths.clear();
+            floats.clear();
+        };
     takes.visit(&mut |id, vectors| {
-        batch.push((id, vectors.to_vec()));
-        floats += vectors.len();
-        if floats >= NODES_BATCH_FLOATS {
-            map_batch(&mut batch, &mut nodes);
-            floats = 0;
+        lengths.push((id, vectors.len() / dim));
+        floats.extend_from_slice(&vectors[..vectors.len() / dim * dim]);
+        if floats.len() >= NODES_BATCH_FLOATS {
+            map_batch(&mut lengths, &mut floats, &mut nodes);
         }
     });
-    map_batch(&mut batch, &mut nodes);
+    map_batch(&mut lengths, &mut floats, &mut nodes);
     nodes
 }
 

@@ -74,17 +74,22 @@ fn kept<'a>(filter: &'a FactsFilter, s: &'a Serving) -> impl Fn(&Segment) -> boo
 
 /// Runs `f` with the narrowing of `filter`, `facts` and `tags` (normalised names, every one
 /// must hold) over what `s` serves: takes by the globs and the tags, segments by the tags'
-/// ranges and their facts.
+/// ranges and their facts. The team's tags are read (and their lock held) only while their
+/// cover is gathered, and only when the search names tags: a tag being written never waits
+/// for a search, nor a search for it.
 fn narrowed<T>(
     filter: &FileFilter,
     facts: &FactsFilter,
     tags: &[String],
-    book: &crate::store::TagBook,
+    store: &crate::store::Store,
     s: &Serving,
     f: impl FnOnce(&Narrow) -> T,
 ) -> T {
     let allow = allowed(filter, s);
-    let tagged = Tagged::of(tags, book, s);
+    let tagged = match tags.is_empty() {
+        true => None,
+        false => Tagged::of(tags, &store.tags(), s),
+    };
     let take = |id: FileId| allow(id) && tagged.as_ref().is_none_or(|t| t.take(id));
     let keep = kept(facts, s);
     let segment = |seg: &Segment| tagged.as_ref().is_none_or(|t| t.segment(seg)) && keep(seg);
@@ -167,12 +172,11 @@ impl Queries {
                 let (p, n, _) = plan_on(&s)?;
                 (p, n)
             };
-            let book = self.shared.store.tags();
             let found = narrowed(
                 &search.files,
                 &search.filter,
                 &search.tags,
-                &book,
+                &self.shared.store,
                 &s,
                 |narrow| g.search(&planned, &ranking, narrow),
             )?;
@@ -286,12 +290,11 @@ impl Queries {
             } else {
                 plan_on(&s)?.1
             };
-            let book = self.shared.store.tags();
             Ok(narrowed(
                 &like.files,
                 &like.filter,
                 &like.tags,
-                &book,
+                &self.shared.store,
                 &s,
                 |narrow| g.like_candidates(&plan, narrow),
             )?)

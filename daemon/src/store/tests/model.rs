@@ -828,7 +828,10 @@ impl View {
         // Forth and back, so that the reused buffer is met after a longer take.
         let ids: Vec<u32> = (0..IDS).chain((0..IDS).rev()).collect();
         let mut visited = Vec::new();
-        store.visit_vectors(&ids, &mut |id, v| visited.push((id, v.to_vec())))?;
+        store.visit_vectors(&ids, &mut |id, v| {
+            visited.push((id, v.to_vec()));
+            true
+        })?;
         let want: Vec<(u32, Vec<f32>)> = (ids.iter())
             .map(|&id| (id, vectors[id as usize].clone()))
             .collect();

@@ -126,7 +126,8 @@ pub(super) fn migrate(
     let carried = {
         let old = Database::open(path)?;
         let new = Database::open(&fresh)?;
-        let dst = new.begin_write()?;
+        let mut dst = new.begin_write()?;
+        dst.set_quick_repair(true);
         let rows = copy_tags(&old.begin_read()?, &dst)?;
         dst.commit()?;
         rows

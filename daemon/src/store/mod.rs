@@ -287,7 +287,10 @@ impl Store {
 
     fn init_as(handle: Handle, name: &str, version: u64) -> Result<Store> {
         let db = handle.db()?;
-        let txn = db.begin_write()?;
+        let mut txn = db.begin_write()?;
+        // As every commit of the store's ([`Handle::write`]): a kill -9 right after this one
+        // leaves a file that opens without a walk of the whole database.
+        txn.set_quick_repair(true);
         {
             let mut meta = txn.open_table(META)?;
             let found = meta.get("schema")?.map(|v| read_u64(v.value(), "schema"));

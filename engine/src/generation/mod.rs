@@ -18,6 +18,7 @@ use crate::levels::{self, Level};
 use crate::map::Map;
 use crate::rank::{self, Track};
 use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
 use std::sync::Arc;
 
 pub use keys::{KeyCandidates, Planned};
@@ -127,10 +128,9 @@ pub struct Generation {
     levels: Arc<Vec<Level>>,
     searcher: Arc<BmuSearcher>,
     index: Index,
-    /// Node of every frame, per take.
-    nodes: HashMap<FileId, Arc<[u32]>>,
-    /// Per take, the running length of its frames' path over the map (the ranking's detour).
-    paths: HashMap<FileId, Arc<[f32]>>,
+    /// Per take, what the ranking reads of it: one lookup a candidate (a key search scores
+    /// every segment of its answer, thousands on a large archive).
+    takes: HashMap<FileId, Frames, BuildHasherDefault<IdHasher>>,
     /// The map's unit of scores ([`rank::unit`]).
     unit: f32,
     /// The map's step of T ([`index::t_step`]).
@@ -155,10 +155,10 @@ impl Generation {
         nodes: HashMap<FileId, Arc<[u32]>>,
         index: Index,
     ) -> Generation {
-        let frames = frame_counts(record.map.len(), &nodes);
-        let paths = nodes
-            .iter()
-            .map(|(&f, n)| (f, rank::path_lengths(&record.map, n).into()))
+        let frames = frame_counts(record.map.len(), nodes.values());
+        let takes = nodes
+            .into_iter()
+            .map(|(f, nodes)| (f, Frames::of(&record.map, nodes)))
             .collect();
         Generation {
             searcher: Arc::new(BmuSearcher::new(&record.map)),
@@ -167,8 +167,7 @@ impl Generation {
             t_step: index::t_step(&record.map),
             record: Arc::new(record),
             index,
-            nodes,
-            paths,
+            takes,
         }
     }
 
@@ -176,16 +175,13 @@ impl Generation {
     pub fn add_take(&mut self, file: FileId, nodes: Arc<[u32]>) {
         self.remove_take(file);
         self.index.add_file(file, &nodes);
-        self.paths
-            .insert(file, rank::path_lengths(&self.record.map, &nodes).into());
-        self.nodes.insert(file, nodes);
+        self.takes.insert(file, Frames::of(&self.record.map, nodes));
     }
 
     /// Drops a take's nodes and runs.
     pub fn remove_take(&mut self, file: FileId) {
         self.index.remove_file(file);
-        self.nodes.remove(&file);
-        self.paths.remove(&file);
+        self.takes.remove(&file);
     }
 
     /// The generation's id.
@@ -220,14 +216,15 @@ impl Generation {
 
     /// The node of every frame of take `file`.
     pub fn nodes_of(&self, file: FileId) -> Option<&Arc<[u32]>> {
-        self.nodes.get(&file)
+        self.takes.get(&file).map(|t| &t.nodes)
     }
 
     /// A take's frames as ranking reads them.
     pub fn track(&self, file: FileId) -> Option<Track<'_>> {
+        let t = self.takes.get(&file)?;
         Some(Track {
-            nodes: self.nodes.get(&file)?,
-            path: self.paths.get(&file)?,
+            nodes: &t.nodes,
+            path: &t.path,
         })
     }
 
@@ -243,7 +240,7 @@ impl Generation {
 
     /// Frames mapped to every node.
     pub fn frame_counts(&self) -> Vec<u64> {
-        frame_counts(self.record.map.len(), &self.nodes)
+        frame_counts(self.record.map.len(), self.takes.values().map(|t| &t.nodes))
     }
 
     /// Refuses node ids outside the map.
@@ -261,10 +258,46 @@ impl Generation {
     }
 }
 
+/// A take's nodes and the running length of its frames' path over the map (the ranking's
+/// detour).
+#[derive(Debug, Clone)]
+struct Frames {
+    nodes: Arc<[u32]>,
+    path: Arc<[f32]>,
+}
+
+impl Frames {
+    fn of(map: &Map, nodes: Arc<[u32]>) -> Frames {
+        let path = rank::path_lengths(map, &nodes).into();
+        Frames { nodes, path }
+    }
+}
+
+/// A hasher for take ids (small integers the daemon hands out): one multiplication, where
+/// the default hasher costs more than the lookup it serves.
+#[derive(Default)]
+struct IdHasher(u64);
+
+impl Hasher for IdHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = (self.0.rotate_left(8) ^ u64::from(b)).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+        }
+    }
+
+    fn write_u32(&mut self, id: u32) {
+        self.0 = u64::from(id).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    }
+}
+
 /// Frames mapped to every node of a map of `nodes` nodes (nodes past the map are ignored).
-fn frame_counts(nodes: usize, takes: &HashMap<FileId, Arc<[u32]>>) -> Vec<u64> {
+fn frame_counts<'a>(nodes: usize, takes: impl Iterator<Item = &'a Arc<[u32]>>) -> Vec<u64> {
     let mut counts = vec![0u64; nodes];
-    for take in takes.values() {
+    for take in takes {
         for &n in take.iter() {
             if let Some(c) = counts.get_mut(n as usize) {
                 *c += 1;

@@ -1,5 +1,5 @@
 //! The team's tags under load (issue 29), against a real `motionmapd`: 20 clients tagging while
-//! 8 search and a retrain runs. No tag may be lost or doubled. The searches' p99 is measured
+//! 8 search and retrains run back to back. No tag may be lost or doubled. The searches' p99 is measured
 //! against the same run's quiet figure (8 searchers alone) and must stay within 2× of it
 //! when `MOTIONMAP_STRICT_LATENCY=1` (a machine of its own); otherwise it is printed.
 
@@ -17,6 +17,38 @@ const TAGS_EACH: usize = 25;
 const SEARCHERS: usize = 8;
 /// Set to `1` to enforce the p99 bound (see the end of the test).
 const STRICT: &str = "MOTIONMAP_STRICT_LATENCY";
+
+/// Retrains (3000 epochs each) one after another while `go` holds; says when the first one
+/// started; returns how many finished.
+async fn retrain_while(
+    url: String,
+    go: Arc<AtomicBool>,
+    started: tokio::sync::oneshot::Sender<()>,
+) -> usize {
+    let client = Client::connect(&url).await.unwrap();
+    let mut started = Some(started);
+    let mut finished = 0;
+    while go.load(Ordering::Relaxed) {
+        let mut retrain = client
+            .retrain(pb::RetrainRequest {
+                epochs: 3000,
+                ..Default::default()
+            })
+            .await
+            .expect("a retrain under load");
+        retrain.message().await.unwrap();
+        if let Some(s) = started.take() {
+            let _ = s.send(());
+        }
+        while let Some(p) = retrain.message().await.unwrap() {
+            if p.done {
+                finished += 1;
+                break;
+            }
+        }
+    }
+    finished
+}
 
 /// `searches` searches per searcher over `keys` (every other one narrowed by a tag), while
 /// `stop` is unset; all latencies.
@@ -104,15 +136,16 @@ async fn twenty_taggers_eight_searchers_and_a_retrain() {
     let quiet = search_load(daemon.url.clone(), keys.clone(), 60, never.clone()).await;
     let quiet_p99 = p99(quiet.clone());
 
-    // Loaded: a retrain long enough to outlast the taggers, 20 taggers, the searchers.
-    let mut retrain = client
-        .retrain(pb::RetrainRequest {
-            epochs: 3000,
-            ..Default::default()
-        })
-        .await
-        .unwrap();
-    retrain.message().await.unwrap();
+    // Loaded: retrains back to back for as long as the taggers run (however fast a retrain or
+    // a tag write is on this machine), 20 taggers, the searchers.
+    let retraining = Arc::new(AtomicBool::new(true));
+    let (started_tx, started_rx) = tokio::sync::oneshot::channel();
+    let retrains = tokio::spawn(retrain_while(
+        daemon.url.clone(),
+        retraining.clone(),
+        started_tx,
+    ));
+    started_rx.await.unwrap();
     let stop = Arc::new(AtomicBool::new(false));
     let searchers = tokio::spawn(search_load(
         daemon.url.clone(),
@@ -149,15 +182,11 @@ async fn twenty_taggers_eight_searchers_and_a_retrain() {
     for t in taggers {
         acked.extend(t.await.unwrap());
     }
-    let training_during = client.status().await.unwrap().training;
     stop.store(true, Ordering::Relaxed);
     let loaded = searchers.await.unwrap();
     let loaded_p99 = p99(loaded.clone());
-    while let Some(p) = retrain.message().await.unwrap() {
-        if p.done {
-            break;
-        }
-    }
+    retraining.store(false, Ordering::Relaxed);
+    let retrained = retrains.await.unwrap();
 
     // Every acknowledged tag once, as acknowledged; nothing else.
     let listed = client.list_tags("", &[], false).await.unwrap();
@@ -183,14 +212,11 @@ async fn twenty_taggers_eight_searchers_and_a_retrain() {
         }
     }
     println!(
-        "search p99: quiet {quiet_p99:?} ({} searches), loaded {loaded_p99:?} ({} searches, retrain running at the end: {training_during})",
+        "search p99: quiet {quiet_p99:?} ({} searches), loaded {loaded_p99:?} ({} searches, {retrained} retrains back to back)",
         quiet.len(),
         loaded.len()
     );
-    assert!(
-        training_during,
-        "the retrain ended before the taggers: make it longer"
-    );
+    assert!(retrained >= 1, "no retrain finished under the load");
     // The latency bound is only meaningful on a machine of its own: on a shared one (CI, a
     // laptop building something else) the quiet figure itself moves by 2×. It is printed
     // always and enforced with MOTIONMAP_STRICT_LATENCY=1.

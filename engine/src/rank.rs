@@ -136,14 +136,29 @@ impl Scorer {
     /// The score of frames `start..=end` of a file whose frames are `track`; a segment
     /// outside it (a file that changed under the caller) scores `f32::INFINITY`.
     pub fn score(&self, track: Track, start: u32, end: u32) -> f32 {
-        self.parts(track, start, end)
-            .map_or(f32::INFINITY, |p| self.total(&p))
+        self.score_with(track, start, end, &mut Vec::new())
+    }
+
+    /// [`Scorer::score`] with `fit` as scratch for the key fits (no allocation a segment).
+    pub fn score_with(&self, track: Track, start: u32, end: u32, fit: &mut Vec<f32>) -> f32 {
+        self.parts_into(track, start, end, fit)
+            .map_or(f32::INFINITY, |detour| {
+                total(fit, detour, self.detour_weight)
+            })
     }
 
     /// The parts of a segment's score: each collapsed key's fit on the model vectors of
     /// the nodes the segment visits, and the detour (both in units of d̃); `None` for a
     /// segment outside the track.
     pub fn parts(&self, track: Track, start: u32, end: u32) -> Option<Parts> {
+        let mut fit = Vec::with_capacity(self.tables.len());
+        let detour = self.parts_into(track, start, end, &mut fit)?;
+        Some(Parts { fit, detour })
+    }
+
+    /// [`Scorer::parts`] into `fit` (cleared first); returns the detour.
+    fn parts_into(&self, track: Track, start: u32, end: u32, fit: &mut Vec<f32>) -> Option<f32> {
+        fit.clear();
         let (s, e) = (start as usize, end as usize);
         let (frames, &from, &to) = (
             track.nodes.get(s..=e)?,
@@ -151,7 +166,6 @@ impl Scorer {
             track.path.get(e)?,
         );
         let m = self.tables.len();
-        let mut fit = Vec::with_capacity(m);
         fit.push(self.tables[0][frames[0] as usize]);
         for table in self.tables.get(1..m.saturating_sub(1)).unwrap_or(&[]) {
             let best = frames
@@ -164,8 +178,7 @@ impl Scorer {
             fit.push(self.tables[m - 1][frames[frames.len() - 1] as usize]);
         }
         let path = (to - from).max(0.0) / self.unit;
-        let detour = (path - self.direct).max(0.0) / (self.direct + 1.0);
-        Some(Parts { fit, detour })
+        Some((path - self.direct).max(0.0) / (self.direct + 1.0))
     }
 
     /// The score of its parts: the mean key fit plus the weighted detour.

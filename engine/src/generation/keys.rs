@@ -19,6 +19,7 @@ use crate::index::{self, FileId, Plan, Query, Segment};
 use crate::mirror::{self, MirrorPlan};
 use crate::narrow::Narrow;
 use crate::rank::{self, Order, Parts, Scorer};
+use rayon::prelude::*;
 
 /// A key search planned on one generation: its keys' expansions (worked out once, so a
 /// server can weigh the search with [`Planned::work`] before running it) and postures.
@@ -187,11 +188,14 @@ impl Generation {
         let scorer = |keys: &[u32]| {
             Scorer::with_weight(self.map(), self.unit(), keys, ranking.detour_weight)
         };
-        let mut kept = self.scored(&scorer(planned.query().keys()), &segments, false);
-        if !only.is_empty() {
-            kept.extend(self.scored(&scorer(&twin_keys), &only, true));
+        let plain = scorer(planned.query().keys());
+        let twin = (!only.is_empty()).then(|| scorer(&twin_keys));
+        let mut kept = self.scored(&plain, &segments, false);
+        if let Some(twin) = &twin {
+            kept.extend(self.scored(twin, &only, true));
         }
         keep_best(&mut kept, ranking);
+        self.with_parts(&mut kept, &plain, twin.as_ref());
         Ok(KeyCandidates {
             generation: self.id(),
             files,
@@ -206,23 +210,42 @@ impl Generation {
         })
     }
 
-    /// The segments with their model scores.
+    /// The segments with their model scores, in their order; their parts are left for
+    /// [`Generation::with_parts`] to fill in for the kept ones. A large answer is scored on
+    /// every core: its cost is one take's frames a segment, mostly cache misses, and a node
+    /// of a large archive of short takes has thousands of segments in as many takes.
     fn scored(&self, scorer: &Scorer, segments: &[Segment], mirrored: bool) -> Vec<Candidate> {
+        let score = |fit: &mut Vec<f32>, &segment: &Segment| Candidate {
+            segment,
+            mirrored,
+            score: self.track(segment.file).map_or(f32::INFINITY, |t| {
+                scorer.score_with(t, segment.start, segment.end, fit)
+            }),
+            parts: Parts::default(),
+        };
+        if segments.len() < PARALLEL_SCORING {
+            let mut fit = Vec::new();
+            return segments.iter().map(|s| score(&mut fit, s)).collect();
+        }
         segments
-            .iter()
-            .map(|&segment| {
-                let parts = self
-                    .track(segment.file)
-                    .and_then(|t| scorer.parts(t, segment.start, segment.end))
-                    .unwrap_or_default();
-                Candidate {
-                    segment,
-                    mirrored,
-                    score: scorer.total(&parts),
-                    parts,
-                }
-            })
+            .par_iter()
+            .with_min_len(PARALLEL_SCORING / 4)
+            .map_init(Vec::new, score)
             .collect()
+    }
+
+    /// Fills in the score parts of the kept candidates (each with the scorer of its keys).
+    fn with_parts(&self, kept: &mut [Candidate], plain: &Scorer, twin: Option<&Scorer>) {
+        for c in kept {
+            let scorer = match (c.mirrored, twin) {
+                (true, Some(t)) => t,
+                _ => plain,
+            };
+            c.parts = self
+                .track(c.segment.file)
+                .and_then(|t| scorer.parts(t, c.segment.start, c.segment.end))
+                .unwrap_or_default();
+        }
     }
 
     /// The whole key search in one call (plan, run, re-rank on `vectors`), for callers that
@@ -243,25 +266,39 @@ impl Generation {
 
 /// Orders candidates by their (model) score, ties by segment, or by segment alone.
 fn order_by(kept: &mut [Candidate], order: Order) {
+    kept.sort_by(comparator(order));
+}
+
+/// The order of [`order_by`].
+fn comparator(order: Order) -> fn(&Candidate, &Candidate) -> std::cmp::Ordering {
     match order {
-        Order::Rank => kept.sort_by(|a, b| {
+        Order::Rank => |a, b| {
             a.score
                 .total_cmp(&b.score)
                 .then_with(|| a.segment.cmp(&b.segment))
-        }),
-        Order::File => kept.sort_by_key(|c| c.segment),
+        },
+        Order::File => |a, b| a.segment.cmp(&b.segment),
     }
 }
+
+/// Segments from which an answer is scored on every core ([`Generation::scored`]).
+const PARALLEL_SCORING: usize = 4096;
 
 /// Keeps what the re-ranking needs: in rank order the best `pool` (at least `limit`) when
 /// it measures frames, else the best `limit`; in file order the first `limit`.
 fn keep_best(kept: &mut Vec<Candidate>, ranking: &Ranking) {
-    order_by(kept, ranking.order);
     let keep = match (ranking.order, ranking.fit_on) {
         (Order::Rank, FitOn::Frames) => ranking.pool.max(ranking.limit),
         _ => ranking.limit,
     };
+    // Only the kept ones need their order: the rest is partitioned off first (the order is
+    // total, ties broken by the segment, so this keeps what a whole sort would).
+    if kept.len() > keep && keep > 0 {
+        let cmp = comparator(ranking.order);
+        kept.select_nth_unstable_by(keep - 1, cmp);
+    }
     kept.truncate(keep);
+    order_by(kept, ranking.order);
 }
 
 impl KeyCandidates {

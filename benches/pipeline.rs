@@ -10,7 +10,8 @@
 //! one of 600 takes, then 100 k to 5 M frames: `motionmap_testkit::scale_archive`) and prints
 //! how time and memory grow, stage by stage from the daemon's log (`MM_SCALE_FRAMES=100000`
 //! for one size; `MM_SCALE_EPOCHS=1000` adds the shared and 80 k rows at that many epochs;
-//! then archives of short distinct takes, `MM_SCALE_SHORT=5000000` for one size).
+//! then archives of short distinct takes, `MM_SCALE_SHORT=5000000` for one size). After each
+//! cold start it restarts the settled daemon three ways (`pipeline/restart.rs`).
 
 use motionmap_client::Client;
 use motionmap_daemon::store::{FileRecord, FileState, IndexedTake, Store};

@@ -4,9 +4,8 @@
 //! `/api/search` and `/api/like`.
 
 use motionmap_engine::synth;
-use motionmap_testkit::{Daemon, cli_json, temp_dir};
+use motionmap_testkit::{Daemon, cli_json, http_request, temp_dir};
 use serde_json::{Value, json};
-use std::io::{Read, Write};
 use std::time::{Duration, Instant};
 
 const TOKENS: &str = "ann admin ann-s3cret-1\ned edit ed-s3cret-22\nrob read rob-s3cret-333\n";
@@ -19,29 +18,9 @@ fn http(
     token: &str,
     body: Option<(&str, &str)>,
 ) -> (u16, Value) {
-    let addr = base.trim_start_matches("http://");
-    let mut stream = std::net::TcpStream::connect(addr).unwrap();
-    stream
-        .set_read_timeout(Some(Duration::from_secs(30)))
-        .unwrap();
-    let mut req = format!(
-        "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\nAuthorization: Bearer {token}\r\n"
-    );
-    let (content_type, text) = body.unwrap_or(("", ""));
-    if !content_type.is_empty() {
-        req.push_str(&format!("Content-Type: {content_type}\r\n"));
-    }
-    req.push_str(&format!("Content-Length: {}\r\n\r\n{text}", text.len()));
-    stream.write_all(req.as_bytes()).unwrap();
-    let mut raw = String::new();
-    let _ = stream.read_to_string(&mut raw);
-    let status = raw
-        .split_whitespace()
-        .nth(1)
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(0);
-    let body = raw.split_once("\r\n\r\n").map_or("", |(_, b)| b);
-    (status, serde_json::from_str(body).unwrap_or(Value::Null))
+    let reply = http_request(base, method, path, Some(token), body);
+    let json = serde_json::from_slice(&reply.body).unwrap_or(Value::Null);
+    (reply.status, json)
 }
 
 #[test]

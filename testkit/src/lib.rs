@@ -477,17 +477,37 @@ impl HttpReply {
 
 /// `GET path` on the web port at `base` (`http://ADDR`), with a bearer `token` if given.
 pub fn http_get(base: &str, path: &str, token: Option<&str>) -> HttpReply {
+    http_request(base, "GET", path, token, None)
+}
+
+/// `method path` on the web port at `base` (`http://ADDR`), with a bearer `token` and a
+/// `(content type, text)` body if given.
+pub fn http_request(
+    base: &str,
+    method: &str,
+    path: &str,
+    token: Option<&str>,
+    body: Option<(&str, &str)>,
+) -> HttpReply {
     use std::io::{Read, Write};
     let addr = base.strip_prefix("http://").expect("an http:// URL");
     let mut stream = std::net::TcpStream::connect(addr).expect("connect to the web port");
     stream
         .set_read_timeout(Some(std::time::Duration::from_secs(60)))
         .unwrap();
-    let mut req = format!("GET {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n");
+    let mut req = format!("{method} {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n");
     if let Some(t) = token {
         req.push_str(&format!("Authorization: Bearer {t}\r\n"));
     }
+    let (content_type, text) = body.unwrap_or(("", ""));
+    if !content_type.is_empty() {
+        req.push_str(&format!("Content-Type: {content_type}\r\n"));
+    }
+    if body.is_some() || method != "GET" {
+        req.push_str(&format!("Content-Length: {}\r\n", text.len()));
+    }
     req.push_str("\r\n");
+    req.push_str(text);
     stream.write_all(req.as_bytes()).unwrap();
     let mut raw = Vec::new();
     stream.read_to_end(&mut raw).expect("read the reply");

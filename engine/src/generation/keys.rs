@@ -70,6 +70,11 @@ struct Candidate {
     score: f32,
 }
 
+/// The kept segments' fits on their own frames ([`KeyCandidates::frame_fits`]); `None` when
+/// the ranking reads no frames.
+#[derive(Debug)]
+pub struct FrameFits(Option<Vec<Option<Vec<f32>>>>);
+
 /// A key search's answer before its segments are ranked on their frames.
 #[derive(Debug, Clone, PartialEq)]
 pub struct KeyCandidates {
@@ -319,9 +324,38 @@ impl KeyCandidates {
     /// visit (a segment whose frames are missing scores `f32::INFINITY`), their scores and
     /// order made from them, and the best `limit` returned with their parts. With
     /// [`FitOn::Model`] the model parts stand and nothing is read.
-    pub fn rerank(mut self, vectors: &dyn StoredVectors) -> Answer {
-        if self.needs_vectors() {
-            self.fit_frames(vectors);
+    pub fn rerank(self, vectors: &dyn StoredVectors) -> Answer {
+        let fits = self.frame_fits(vectors);
+        self.apply(fits)
+    }
+
+    /// The first half of [`KeyCandidates::rerank`]: every kept segment's key fits on its own
+    /// frames read from `vectors` (`None` where they are missing), changing nothing, so that
+    /// a caller whose read failed can still answer [`KeyCandidates::on_model`].
+    pub fn frame_fits(&self, vectors: &dyn StoredVectors) -> FrameFits {
+        if !self.needs_vectors() {
+            return FrameFits(None);
+        }
+        FrameFits(Some(self.fit_frames(vectors)))
+    }
+
+    /// The second half of [`KeyCandidates::rerank`]: the fits made scores, the order made
+    /// from them, and the best `limit` returned with their parts.
+    pub fn apply(mut self, fits: FrameFits) -> Answer {
+        if let Some(fits) = fits.0 {
+            let weight = self.ranking.detour_weight;
+            for (c, fit) in self.kept.iter_mut().zip(fits) {
+                match fit {
+                    Some(fit) => {
+                        c.parts.fit = fit;
+                        c.score = rank::total(&c.parts.fit, c.parts.detour, weight);
+                    }
+                    None => {
+                        c.parts.fit.clear();
+                        c.score = f32::INFINITY;
+                    }
+                }
+            }
             order_by(&mut self.kept, self.ranking.order);
         }
         self.kept.truncate(self.ranking.limit);
@@ -347,8 +381,8 @@ impl KeyCandidates {
         }
     }
 
-    /// Every kept segment's fit on its frames, and its score from it.
-    fn fit_frames(&mut self, vectors: &dyn StoredVectors) {
+    /// Every kept segment's fit on its frames, in units of d̃ (`None` where they are missing).
+    fn fit_frames(&self, vectors: &dyn StoredVectors) -> Vec<Option<Vec<f32>>> {
         let mut order: Vec<usize> = (0..self.kept.len()).collect();
         order.sort_unstable_by_key(|&i| self.kept[i].segment);
         let spans: Vec<Span> = order
@@ -362,28 +396,21 @@ impl KeyCandidates {
                 }
             })
             .collect();
-        let (dim, unit, weight) = (self.dim, self.unit, self.ranking.detour_weight);
+        let (dim, unit) = (self.dim, self.unit);
         let plain: Vec<&[f32]> = self.postures.iter().map(Vec::as_slice).collect();
         let twin: Vec<&[f32]> = self.twin_postures.iter().map(Vec::as_slice).collect();
-        let mut fitted = vec![false; self.kept.len()];
-        let kept = &mut self.kept;
+        let mut fits = vec![None; self.kept.len()];
         vectors.visit_spans(&spans, dim, &mut |j, frames| {
             let i = order[j];
-            let c = &mut kept[i];
-            let keys = if c.mirrored { &twin } else { &plain };
-            c.parts.fit = fit::frame_fit(keys, frames, dim)
-                .into_iter()
-                .map(|d| d / unit)
-                .collect();
-            c.score = rank::total(&c.parts.fit, c.parts.detour, weight);
-            fitted[i] = true;
+            let keys = if self.kept[i].mirrored { &twin } else { &plain };
+            fits[i] = Some(
+                fit::frame_fit(keys, frames, dim)
+                    .into_iter()
+                    .map(|d| d / unit)
+                    .collect(),
+            );
         });
-        for (c, done) in kept.iter_mut().zip(fitted) {
-            if !done {
-                c.parts.fit.clear();
-                c.score = f32::INFINITY;
-            }
-        }
+        fits
     }
 }
 

@@ -21,7 +21,7 @@ use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
 use std::sync::Arc;
 
-pub use keys::{KeyCandidates, Planned};
+pub use keys::{FrameFits, KeyCandidates, Planned};
 pub use like::{Clip, LikeCandidates, LikePlan};
 pub use query::{Answer, FitOn, Hit, Located, RERANK_POOL, Ranking};
 

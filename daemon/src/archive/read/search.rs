@@ -186,18 +186,13 @@ impl Queries {
         // cannot be read (a failed disk, reported by the status) still gets an answer,
         // ranked on the model vectors.
         let stored = StoredTakes::new(&self.shared.store, Vec::new());
-        let answer = match candidates.needs_vectors() {
-            true => {
-                let answer = candidates.clone().rerank(&stored);
-                match stored.check() {
-                    Ok(()) => answer,
-                    Err(e) => {
-                        tracing::warn!(error = %e, "search ranked on the model vectors: the stored frames cannot be read");
-                        candidates.on_model()
-                    }
-                }
+        let fits = candidates.frame_fits(&stored);
+        let answer = match stored.check() {
+            Ok(()) => candidates.apply(fits),
+            Err(e) => {
+                tracing::warn!(error = %e, "search ranked on the model vectors: the stored frames cannot be read");
+                candidates.on_model()
             }
-            false => candidates.rerank(&stored),
         };
         let mut found = found(answer, &self.shared.serving());
         found.keys = search

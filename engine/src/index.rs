@@ -56,9 +56,14 @@ pub fn runs(file: FileId, bmus: &[u32]) -> Vec<(u32, Run)> {
 ///
 /// Each node's runs are kept sorted by `(file, end)` (which, for the non-overlapping runs of
 /// one file, is also frame order), so a file's runs on a node are contiguous.
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Index {
     nodes: Vec<Vec<Run>>,
+    /// Per node, aligned with its runs: the running path length of the run's take at the
+    /// run ([`Index::add_track`]; 0 where none was given). A found segment carries those of
+    /// its first and last run ([`Found`]), so a ranking can measure its path without reading
+    /// the take.
+    paths: Vec<Vec<f32>>,
     // Every file with at least one run → the sorted, distinct nodes it has runs on.
     files: BTreeMap<FileId, Vec<u32>>,
     n_runs: usize,
@@ -69,6 +74,7 @@ impl Index {
     pub fn new(n_nodes: usize) -> Self {
         Self {
             nodes: vec![Vec::new(); n_nodes],
+            paths: vec![Vec::new(); n_nodes],
             files: BTreeMap::new(),
             n_runs: 0,
         }
@@ -86,10 +92,11 @@ impl Index {
             index.nodes[node as usize].push(run);
             index.files.entry(run.file).or_default().push(node);
         }
-        for list in &mut index.nodes {
+        for (list, paths) in index.nodes.iter_mut().zip(&mut index.paths) {
             list.sort_unstable_by_key(|r| (r.file, r.end, r.start));
             list.dedup();
             index.n_runs += list.len();
+            *paths = vec![0.0; list.len()];
         }
         for nodes in index.files.values_mut() {
             nodes.sort_unstable();
@@ -108,11 +115,21 @@ impl Index {
     }
 
     /// Indexes a file from its per-frame best-matching units, replacing the file's runs if it
-    /// is already present. A file without frames ends up absent.
+    /// is already present. A file without frames ends up absent. Its runs' paths are 0.
     ///
     /// # Panics
     /// If a BMU is `>= n_nodes()`.
     pub fn add_file(&mut self, file: FileId, bmus: &[u32]) {
+        self.add_track(file, bmus, &[]);
+    }
+
+    /// [`Index::add_file`] with the running path length of every frame (`path[i]` for frame
+    /// `i`, as [`crate::rank::path_lengths`] gives it; frames past its end count 0): each run
+    /// keeps its first frame's.
+    ///
+    /// # Panics
+    /// If a BMU is `>= n_nodes()`.
+    pub fn add_track(&mut self, file: FileId, bmus: &[u32], path: &[f32]) {
         let file_runs = runs(file, bmus);
         let mut touched: Vec<u32> = Vec::with_capacity(file_runs.len());
         for &(node, ref run) in &file_runs {
@@ -131,6 +148,8 @@ impl Index {
             // after every run of files <= `file` already on the node.
             let at = list.partition_point(|r| r.file <= file);
             list.insert(at, run);
+            let at_path = path.get(run.start as usize).copied().unwrap_or(0.0);
+            self.paths[node as usize].insert(at, at_path);
         }
         self.n_runs += file_runs.len();
         self.files.insert(file, touched);
@@ -147,6 +166,7 @@ impl Index {
             let hi = list.partition_point(|r| r.file <= file);
             self.n_runs -= hi - lo;
             list.drain(lo..hi);
+            self.paths[node as usize].drain(lo..hi);
         }
         true
     }
@@ -154,6 +174,25 @@ impl Index {
     /// The runs of `node`, sorted by `(file, end)`; empty for a node out of range.
     pub fn runs_of(&self, node: u32) -> &[Run] {
         self.nodes.get(node as usize).map_or(&[], Vec::as_slice)
+    }
+
+    /// Sets every run's path from its take's running path length (`path_of(file)[i]` for
+    /// frame `i`, as for [`Index::add_track`]; 0 for a take without one): for an index built
+    /// by [`Index::from_runs`].
+    pub fn set_paths<'a>(&mut self, path_of: impl Fn(FileId) -> Option<&'a [f32]>) {
+        for (list, paths) in self.nodes.iter().zip(&mut self.paths) {
+            paths.clear();
+            paths.extend(list.iter().map(|r| {
+                path_of(r.file)
+                    .and_then(|p| p.get(r.start as usize).copied())
+                    .unwrap_or(0.0)
+            }));
+        }
+    }
+
+    /// The paths of `node`'s runs, aligned with [`Index::runs_of`].
+    pub fn paths_of(&self, node: u32) -> &[f32] {
+        self.paths.get(node as usize).map_or(&[], Vec::as_slice)
     }
 
     /// Number of nodes (the map size this index belongs to).
@@ -405,6 +444,58 @@ pub fn search(index: &Index, map: &Map, query: &Query) -> Result<SearchResult, S
 
 /// The search of a [`Plan`] on `index` (of the plan's map).
 pub fn run(index: &Index, plan: &Plan) -> Result<SearchResult, SearchError> {
+    let found = run_found(index, plan)?;
+    let segments: Vec<Segment> = found.found.iter().map(|f| f.segment).collect();
+    Ok(SearchResult {
+        files: found.files,
+        segments,
+        expanded: found.expanded,
+    })
+}
+
+/// One end of a found segment: the node of its run and the run's path ([`Index::paths_of`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct End {
+    pub node: u32,
+    pub path: f32,
+}
+
+/// A found segment with the runs it starts and ends on: what a ranking needs of a one- or
+/// two-key segment (its end nodes and the path between them) without reading its take.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Found {
+    pub segment: Segment,
+    /// The run of its first frame.
+    pub first: End,
+    /// The run of its last frame.
+    pub last: End,
+}
+
+impl AsRef<Segment> for Found {
+    fn as_ref(&self) -> &Segment {
+        &self.segment
+    }
+}
+
+impl AsRef<Segment> for Segment {
+    fn as_ref(&self) -> &Segment {
+        self
+    }
+}
+
+/// [`run`]'s answer with each segment's ends ([`run_found`]).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct FoundResult {
+    /// Found segments, sorted by `(file, start, end)`.
+    pub found: Vec<Found>,
+    /// Number of distinct files among them.
+    pub files: usize,
+    /// The expanded node set of each key, after consecutive equal keys collapsed.
+    pub expanded: Vec<Vec<u32>>,
+}
+
+/// [`run`] keeping each segment's [`Found::first`] and [`Found::last`] run.
+pub fn run_found(index: &Index, plan: &Plan) -> Result<FoundResult, SearchError> {
     if plan.nodes != index.n_nodes() {
         return Err(SearchError::NodeCountMismatch {
             map: plan.nodes,
@@ -413,78 +504,104 @@ pub fn run(index: &Index, plan: &Plan) -> Result<SearchResult, SearchError> {
     }
     let query = &plan.query;
     let expanded = plan.expanded.clone();
+    let end = |node: u32, j: usize| End {
+        node,
+        path: index.paths_of(node).get(j).copied().unwrap_or(0.0),
+    };
 
     // Step 1. Invariant from here on: `list` is sorted by (file, end).
-    let mut list: Vec<Segment> = Vec::new();
+    let mut list: Vec<Found> = Vec::new();
     for &node in &expanded[0] {
-        list.extend(index.runs_of(node).iter().map(|r| Segment {
-            file: r.file,
-            start: r.start,
-            end: r.end,
+        list.extend(index.runs_of(node).iter().enumerate().map(|(j, r)| {
+            let at = end(node, j);
+            Found {
+                segment: Segment {
+                    file: r.file,
+                    start: r.start,
+                    end: r.end,
+                },
+                first: at,
+                last: at,
+            }
         }));
     }
     if expanded[0].len() > 1 {
         // Runs of one file on different nodes never share an end frame.
-        radix_sort_by_key(&mut list, |s| pack(s.file, s.end));
+        radix_sort_by_key(&mut list, |f| pack(f.segment.file, f.segment.end));
     }
 
     // Steps 2–4. Each step maps an end to the next larger end in the same file, which is
     // monotone within a file, so the list stays sorted without re-sorting.
-    let mut ends: Vec<u64> = Vec::new();
+    let mut ends: Vec<(u64, End)> = Vec::new();
     for set in &expanded[1..] {
         if list.is_empty() {
             break;
         }
         if let [node] = set[..] {
-            advance(&mut list, index.runs_of(node), |r| pack(r.file, r.end));
+            let runs = index.runs_of(node);
+            advance(
+                &mut list,
+                runs.len(),
+                |j| pack(runs[j].file, runs[j].end),
+                |j| end(node, j),
+            );
         } else {
             ends.clear();
             for &node in set {
-                ends.extend(index.runs_of(node).iter().map(|r| pack(r.file, r.end)));
+                let runs = index.runs_of(node).iter().enumerate();
+                ends.extend(runs.map(|(j, r)| (pack(r.file, r.end), end(node, j))));
             }
-            radix_sort_by_key(&mut ends, |&e| e);
-            advance(&mut list, &ends, |&e| e);
+            radix_sort_by_key(&mut ends, |e| e.0);
+            advance(&mut list, ends.len(), |j| ends[j].0, |j| ends[j].1);
         }
     }
 
     // Step 5: of segments sharing (file, end) keep the largest start (the shortest); the
     // list sorted by (file, end) puts them side by side.
-    let mut segments: Vec<Segment> = Vec::with_capacity(list.len());
-    for s in list {
-        match segments.last_mut() {
-            Some(last) if last.file == s.file && last.end == s.end => {
-                last.start = last.start.max(s.start);
+    let mut found: Vec<Found> = Vec::with_capacity(list.len());
+    for f in list {
+        match found.last_mut() {
+            Some(last)
+                if last.segment.file == f.segment.file && last.segment.end == f.segment.end =>
+            {
+                if f.segment.start > last.segment.start {
+                    last.segment.start = f.segment.start;
+                    last.first = f.first;
+                }
             }
-            _ => segments.push(s),
+            _ => found.push(f),
         }
     }
     if let Some(max) = query.max_frames {
-        segments.retain(|s| s.end - s.start < max);
+        found.retain(|f| f.segment.end - f.segment.start < max);
     }
     // For non-overlapping runs the (file, end) order already is the (file, start, end) order
     // (ends are distinct and the end mapping is monotone), which this sort only verifies.
-    segments.sort_unstable();
-    Ok(SearchResult {
-        files: distinct_files(&segments),
-        segments,
+    found.sort_unstable_by_key(|f| f.segment);
+    Ok(FoundResult {
+        files: distinct_files(&found),
+        found,
         expanded,
     })
 }
 
 /// Distinct files of segments grouped by file (as every search returns them).
-pub fn distinct_files(segments: &[Segment]) -> usize {
-    segments.chunk_by(|a, b| a.file == b.file).count()
+pub fn distinct_files<S: AsRef<Segment>>(segments: &[S]) -> usize {
+    segments
+        .chunk_by(|a, b| a.as_ref().file == b.as_ref().file)
+        .count()
 }
 
 /// Keeps the segments of the files `allow` passes, asking once per file (segments come
 /// grouped by file).
-pub fn retain_files(segments: &mut Vec<Segment>, allow: impl Fn(FileId) -> bool) {
+pub fn retain_files<S: AsRef<Segment>>(segments: &mut Vec<S>, allow: impl Fn(FileId) -> bool) {
     let mut last: Option<(FileId, bool)> = None;
     segments.retain(|seg| match last {
-        Some((f, keep)) if f == seg.file => keep,
+        Some((f, keep)) if f == seg.as_ref().file => keep,
         _ => {
-            let keep = allow(seg.file);
-            last = Some((seg.file, keep));
+            let file = seg.as_ref().file;
+            let keep = allow(file);
+            last = Some((file, keep));
             keep
         }
     });
@@ -538,19 +655,26 @@ fn radix_sort_by_key<T: Copy>(v: &mut Vec<T>, key: impl Fn(&T) -> u64) {
     }
 }
 
-/// Steps 2–3 for one key: `entries` is E_i sorted by packed `(file, end)` (as given by `key`);
-/// every element of `list` (sorted likewise) takes the smallest end of its file that is larger
-/// than its own, or is dropped.
-fn advance<T>(list: &mut Vec<Segment>, entries: &[T], key: impl Fn(&T) -> u64) {
+/// Steps 2–3 for one key: its `n` entries E_i, sorted by packed `(file, end)` (entry `j`'s
+/// is `key(j)`, its run `last(j)`); every element of `list` (sorted likewise) takes the
+/// smallest end of its file that is larger than its own, with that entry's run, or is
+/// dropped.
+fn advance(
+    list: &mut Vec<Found>,
+    n: usize,
+    key: impl Fn(usize) -> u64,
+    last: impl Fn(usize) -> End,
+) {
     let mut j = 0;
-    list.retain_mut(|s| {
-        let own = pack(s.file, s.end);
-        while j < entries.len() && key(&entries[j]) <= own {
+    list.retain_mut(|f| {
+        let own = pack(f.segment.file, f.segment.end);
+        while j < n && key(j) <= own {
             j += 1;
         }
-        match entries.get(j).map(&key) {
-            Some(next) if next >> 32 == u64::from(s.file) => {
-                s.end = next as u32;
+        match (j < n).then(|| key(j)) {
+            Some(next) if next >> 32 == u64::from(f.segment.file) => {
+                f.segment.end = next as u32;
+                f.last = last(j);
                 true
             }
             _ => false,
@@ -559,456 +683,4 @@ fn advance<T>(list: &mut Vec<Segment>, entries: &[T], key: impl Fn(&T) -> u64) {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use proptest::prelude::*;
-
-    fn line_map(values: &[f32]) -> Map {
-        Map {
-            nx: values.len(),
-            ny: 1,
-            dim: 1,
-            nodes: values.to_vec(),
-        }
-    }
-
-    #[test]
-    fn radix_sort_matches_the_standard_sort() {
-        let mut state = 7u64;
-        let mut next = || {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            state >> 11
-        };
-        for (n, bits) in [(10, 64), (600, 12), (5000, 40), (20_000, 53), (3000, 1)] {
-            let mask = if bits == 64 {
-                u64::MAX
-            } else {
-                (1u64 << bits) - 1
-            };
-            // Pairs with duplicate keys check that the sort is stable.
-            let mut v: Vec<(u64, u32)> = (0..n).map(|i| (next() & mask, i as u32)).collect();
-            let mut want = v.clone();
-            want.sort_by_key(|p| p.0);
-            radix_sort_by_key(&mut v, |p| p.0);
-            assert_eq!(v, want, "{n} keys of {bits} bits");
-        }
-    }
-
-    fn seg(file: FileId, start: u32, end: u32) -> Segment {
-        Segment { file, start, end }
-    }
-
-    fn run(file: FileId, start: u32, end: u32) -> Run {
-        Run { file, start, end }
-    }
-
-    fn query(keys: &[u32], threshold: f32) -> Query {
-        Query::new(keys.to_vec(), threshold, None).unwrap()
-    }
-
-    #[test]
-    fn files_are_counted_and_filtered_once_per_file() {
-        let seg = |file, start| Segment {
-            file,
-            start,
-            end: start + 1,
-        };
-        let mut segments = vec![seg(1, 0), seg(1, 5), seg(2, 0), seg(3, 0), seg(3, 4)];
-        assert_eq!(distinct_files(&segments), 3);
-        let asked = std::cell::RefCell::new(Vec::new());
-        retain_files(&mut segments, |f| {
-            asked.borrow_mut().push(f);
-            f != 2
-        });
-        assert_eq!(asked.into_inner(), vec![1, 2, 3]);
-        assert_eq!(segments, vec![seg(1, 0), seg(1, 5), seg(3, 0), seg(3, 4)]);
-        assert_eq!(distinct_files(&segments), 2);
-        assert_eq!(distinct_files(&[]), 0);
-    }
-
-    #[test]
-    fn a_plan_counts_the_runs_its_expanded_keys_visit() {
-        // Nodes 0 and 1 are close (0.1), node 2 is far; equal consecutive keys collapse.
-        let map = line_map(&[0.0, 0.1, 5.0]);
-        let mut index = Index::new(3);
-        index.add_file(1, &[0, 0, 1, 2, 0]);
-        index.add_file(2, &[1, 2, 2, 1]);
-        let plan = Plan::new(&map, query(&[0, 0, 2], 0.2)).unwrap();
-        assert_eq!(plan.expanded(), &[vec![0, 1], vec![2]]);
-        // Node 0: 2 runs, node 1: 3, node 2: 2.
-        assert_eq!(plan.work(&index), 2 + 3 + 2);
-        assert_eq!(
-            super::run(&index, &plan),
-            search(&index, &map, &query(&[0, 0, 2], 0.2))
-        );
-        assert_eq!(
-            Plan::new(&map, query(&[7], 0.0)),
-            Err(SearchError::UnknownNode { node: 7, nodes: 3 })
-        );
-        assert_eq!(
-            super::run(&Index::new(2), &plan),
-            Err(SearchError::NodeCountMismatch { map: 3, index: 2 })
-        );
-    }
-
-    #[test]
-    fn runs_split_on_node_change() {
-        assert!(runs(3, &[]).is_empty());
-        assert_eq!(runs(3, &[4]), vec![(4, run(3, 0, 0))]);
-        assert_eq!(
-            runs(3, &[1, 1, 2, 1, 1, 1]),
-            vec![(1, run(3, 0, 1)), (2, run(3, 2, 2)), (1, run(3, 3, 5))]
-        );
-    }
-
-    #[test]
-    fn index_add_replace_remove() {
-        let mut index = Index::new(4);
-        index.add_file(2, &[0, 0, 1, 1, 0]);
-        index.add_file(1, &[0, 3, 3]);
-        assert_eq!(index.files(), 2);
-        assert_eq!(index.n_runs(), 5);
-        assert_eq!(
-            index.runs_of(0),
-            &[run(1, 0, 0), run(2, 0, 1), run(2, 4, 4)]
-        );
-        assert!(index.runs_of(99).is_empty());
-
-        index.add_file(2, &[3, 3]);
-        assert_eq!(index.files(), 2);
-        assert_eq!(index.n_runs(), 3);
-        assert_eq!(index.runs_of(0), &[run(1, 0, 0)]);
-        assert_eq!(index.runs_of(3), &[run(1, 1, 2), run(2, 0, 1)]);
-
-        assert!(index.remove_file(1));
-        assert!(!index.remove_file(1));
-        assert!(!index.contains_file(1));
-        assert_eq!(index.files(), 1);
-        assert_eq!(index.n_runs(), 1);
-        assert!(index.runs_of(0).is_empty());
-
-        index.add_file(2, &[]);
-        assert_eq!(index, Index::new(4));
-    }
-
-    #[test]
-    fn from_runs_matches_add_file() {
-        let mut index = Index::new(5);
-        index.add_file(9, &[4, 4, 0, 1, 0, 0, 4]);
-        index.add_file(3, &[0, 2, 2, 2]);
-        let mut pairs: Vec<_> = index.iter().collect();
-        pairs.reverse();
-        pairs.push(pairs[0]);
-        assert_eq!(Index::from_runs(5, pairs), index);
-    }
-
-    #[test]
-    #[should_panic(expected = "out of range")]
-    fn add_file_rejects_unknown_node() {
-        Index::new(2).add_file(0, &[0, 2]);
-    }
-
-    /// Paper Figure 7, reconstructed: key-node[1] and key-node[2] entries and the surviving
-    /// retrieval list.
-    #[test]
-    fn paper_figure_7() {
-        let map = line_map(&[0.0, 10.0, 20.0]);
-        let key1 = [
-            run(1, 223, 236),
-            run(1, 430, 431),
-            run(3, 163, 175),
-            run(5, 120, 135),
-        ];
-        let key2 = [
-            run(1, 247, 259),
-            run(1, 320, 336),
-            run(3, 142, 148),
-            run(3, 180, 195),
-            run(5, 100, 110),
-        ];
-        let index = Index::from_runs(
-            3,
-            key1.iter()
-                .map(|&r| (1, r))
-                .chain(key2.iter().map(|&r| (2, r))),
-        );
-        let result = search(&index, &map, &query(&[1, 2], 0.0)).unwrap();
-        assert_eq!(result.segments, vec![seg(1, 223, 259), seg(3, 163, 195)]);
-        assert_eq!(result.files, 2);
-        assert_eq!(result.expanded, vec![vec![1], vec![2]]);
-
-        let single = search(&index, &map, &query(&[1], 0.0)).unwrap();
-        assert_eq!(single.segments.len(), 4);
-        assert_eq!(single.files, 3);
-    }
-
-    #[test]
-    fn shortest_segment_per_file_and_end() {
-        let map = line_map(&[0.0, 10.0, 20.0]);
-        let mut index = Index::new(3);
-        // Node 1 at 0..=1 and 3..=3, node 2 at 5..=6: both end at 6, keep 3..=6.
-        index.add_file(4, &[1, 1, 0, 1, 0, 2, 2, 0, 2]);
-        let result = search(&index, &map, &query(&[1, 2], 0.0)).unwrap();
-        assert_eq!(result.segments, vec![seg(4, 3, 6)]);
-        assert_eq!(result.files, 1);
-    }
-
-    #[test]
-    fn consecutive_equal_keys_collapse() {
-        let map = line_map(&[0.0, 10.0, 20.0]);
-        let mut index = Index::new(3);
-        index.add_file(0, &[0, 0, 1, 1, 1, 1, 2]);
-        let held = search(&index, &map, &query(&[1, 1], 0.0)).unwrap();
-        assert_eq!(held.segments, vec![seg(0, 2, 5)]);
-        assert_eq!(held.expanded, vec![vec![1]]);
-        let then = search(&index, &map, &query(&[1, 1, 2, 2], 0.0)).unwrap();
-        assert_eq!(then.segments, vec![seg(0, 2, 6)]);
-        assert_eq!(then.expanded.len(), 2);
-        // Not consecutive: the second 1 needs a later run on node 1.
-        let back = search(&index, &map, &query(&[1, 2, 1], 0.0)).unwrap();
-        assert!(back.segments.is_empty());
-        assert_eq!(back.files, 0);
-    }
-
-    #[test]
-    fn threshold_expands_to_nearby_nodes() {
-        let map = Map {
-            nx: 2,
-            ny: 2,
-            dim: 2,
-            nodes: vec![0.0, 0.0, 0.5, 0.0, 3.0, 4.0, 10.0, 0.0],
-        };
-        assert_eq!(expand(&map, 0, 0.0), vec![0]);
-        assert_eq!(expand(&map, 0, 1.0), vec![0, 1]);
-        assert_eq!(expand(&map, 0, 5.0), vec![0, 1, 2]);
-        assert_eq!(expand(&map, 3, 0.0), vec![3]);
-        assert_eq!(expand(&map, 3, f32::INFINITY), vec![0, 1, 2, 3]);
-
-        let mut index = Index::new(4);
-        index.add_file(0, &[1, 1, 3, 3]);
-        index.add_file(1, &[2, 2, 3]);
-        assert!(
-            search(&index, &map, &query(&[0, 3], 0.0))
-                .unwrap()
-                .segments
-                .is_empty()
-        );
-        let near = search(&index, &map, &query(&[0, 3], 1.0)).unwrap();
-        assert_eq!(near.segments, vec![seg(0, 0, 3)]);
-        assert_eq!(near.expanded, vec![vec![0, 1], vec![3]]);
-        let wide = search(&index, &map, &query(&[0, 3], 5.0)).unwrap();
-        assert_eq!(wide.segments, vec![seg(0, 0, 3), seg(1, 0, 2)]);
-        assert_eq!(wide.files, 2);
-    }
-
-    #[test]
-    fn max_frames_drops_long_segments() {
-        let map = line_map(&[0.0, 10.0, 20.0]);
-        let mut index = Index::new(3);
-        index.add_file(0, &[1, 2, 2]); // 0..=2: 3 frames
-        index.add_file(1, &[1, 0, 0, 0, 2]); // 0..=4: 5 frames
-        let mut q = query(&[1, 2], 0.0);
-        q.max_frames = Some(3);
-        let result = search(&index, &map, &q).unwrap();
-        assert_eq!(result.segments, vec![seg(0, 0, 2)]);
-        assert_eq!(result.files, 1);
-        q.max_frames = Some(2);
-        assert!(search(&index, &map, &q).unwrap().segments.is_empty());
-        q.max_frames = Some(0);
-        assert!(search(&index, &map, &q).unwrap().segments.is_empty());
-    }
-
-    #[test]
-    fn planted_sequence_is_found_at_its_frames() {
-        let map = Map {
-            nx: 21,
-            ny: 21,
-            dim: 2,
-            nodes: (0..441)
-                .flat_map(|i| [(i % 21) as f32, (i / 21) as f32])
-                .collect(),
-        };
-        let mut index = Index::new(441);
-        let mut state = 0x9e37_79b9_u32;
-        let mut noise = |n: usize| -> Vec<u32> {
-            let mut out = Vec::with_capacity(n);
-            while out.len() < n {
-                state ^= state << 13;
-                state ^= state >> 17;
-                state ^= state << 5;
-                let node = state % 441;
-                if node != 90 && node != 91 {
-                    let len = 1 + (state >> 20) as usize % 12;
-                    out.extend(std::iter::repeat_n(node, len));
-                }
-            }
-            out.truncate(n);
-            out
-        };
-        for file in 0..20 {
-            let mut bmus = noise(1000);
-            if file == 7 {
-                bmus[500..=510].fill(90);
-                bmus[511..=520].fill(91);
-            }
-            index.add_file(file, &bmus);
-        }
-        let result = search(&index, &map, &query(&[90, 91], 0.0)).unwrap();
-        assert_eq!(result.segments, vec![seg(7, 500, 520)]);
-        assert_eq!(result.files, 1);
-    }
-
-    #[test]
-    fn errors() {
-        let map = line_map(&[0.0, 1.0, 2.0]);
-        let index = Index::new(3);
-        let err = |q: Query| search(&index, &map, &q).unwrap_err();
-        let bad = |keys: &[u32], t: f32| Query::new(keys.to_vec(), t, None).unwrap_err();
-        assert_eq!(bad(&[], 0.0), SearchError::NoKeys);
-        assert_eq!(
-            bad(&[0; MAX_KEYS + 1], 0.0),
-            SearchError::TooManyKeys {
-                count: MAX_KEYS + 1,
-                max: MAX_KEYS
-            }
-        );
-        assert!(search(&index, &map, &query(&[0; MAX_KEYS], 0.0)).is_ok());
-        assert!(matches!(bad(&[0], -0.5), SearchError::BadThreshold(t) if t == -0.5));
-        assert!(matches!(bad(&[0], f32::NAN), SearchError::BadThreshold(t) if t.is_nan()));
-        assert!(matches!(
-            bad(&[0], f32::INFINITY),
-            SearchError::BadThreshold(_)
-        ));
-        assert_eq!(check_threshold(1e30), Ok(1e30));
-        let unknown = err(query(&[1, 3], 0.0));
-        assert_eq!(unknown, SearchError::UnknownNode { node: 3, nodes: 3 });
-        let text = unknown.to_string();
-        assert!(text.contains('3') && text.contains("3 nodes"), "{text}");
-        assert_eq!(
-            search(&Index::new(4), &map, &query(&[0], 0.0)).unwrap_err(),
-            SearchError::NodeCountMismatch { map: 3, index: 4 }
-        );
-    }
-
-    /// Steps 1–5 read literally: every run checked against every run, no shared helpers.
-    fn brute_force(
-        files: &[(FileId, Vec<u32>)],
-        map: &Map,
-        keys: &[u32],
-        threshold: f32,
-        max_frames: Option<u32>,
-    ) -> (Vec<Segment>, usize) {
-        let mut table: Vec<(u32, FileId, u32, u32)> = Vec::new(); // (node, file, start, end)
-        for (file, bmus) in files {
-            let mut f = 0;
-            while f < bmus.len() {
-                let mut g = f;
-                while g + 1 < bmus.len() && bmus[g + 1] == bmus[f] {
-                    g += 1;
-                }
-                table.push((bmus[f], *file, f as u32, g as u32));
-                f = g + 1;
-            }
-        }
-        let mut collapsed: Vec<u32> = Vec::new();
-        for &k in keys {
-            if collapsed.last() != Some(&k) {
-                collapsed.push(k);
-            }
-        }
-        let in_set = |key: u32, node: u32| {
-            let a = &map.nodes[key as usize * map.dim..(key as usize + 1) * map.dim];
-            let b = &map.nodes[node as usize * map.dim..(node as usize + 1) * map.dim];
-            let d: f32 = a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum();
-            node == key || d.sqrt() <= threshold
-        };
-        let entries = |key: u32| -> Vec<(FileId, u32, u32)> {
-            table
-                .iter()
-                .filter(|e| in_set(key, e.0))
-                .map(|e| (e.1, e.2, e.3))
-                .collect()
-        };
-        let mut list = entries(collapsed[0]);
-        for &key in &collapsed[1..] {
-            let e_i = entries(key);
-            let mut next = Vec::new();
-            for &(file, start, end) in &list {
-                let mut best: Option<u32> = None;
-                for &(f2, _, e2) in &e_i {
-                    if f2 == file && e2 > end && best.is_none_or(|b| e2 < b) {
-                        best = Some(e2);
-                    }
-                }
-                if let Some(e2) = best {
-                    next.push((file, start, e2));
-                }
-            }
-            list = next;
-        }
-        let mut out: Vec<Segment> = Vec::new();
-        for &(file, start, end) in &list {
-            let shortest = list
-                .iter()
-                .all(|&(f2, s2, e2)| !(f2 == file && e2 == end && s2 > start));
-            let fits = max_frames.is_none_or(|m| (end - start + 1) as u64 <= m as u64);
-            if shortest && fits && !out.contains(&seg(file, start, end)) {
-                out.push(seg(file, start, end));
-            }
-        }
-        out.sort();
-        let mut names: Vec<FileId> = out.iter().map(|s| s.file).collect();
-        names.sort();
-        names.dedup();
-        (out, names.len())
-    }
-
-    type Case = (Map, Vec<(FileId, Vec<u32>)>, Vec<u32>, f32, Option<u32>);
-
-    fn case() -> impl Strategy<Value = Case> {
-        (1usize..5, 1usize..5, 1usize..3).prop_flat_map(|(nx, ny, dim)| {
-            let n = nx * ny;
-            (
-                prop::collection::vec(0u8..4, n * dim).prop_map(move |v| Map {
-                    nx,
-                    ny,
-                    dim,
-                    nodes: v.into_iter().map(f32::from).collect(),
-                }),
-                prop::collection::vec((0u32..8, prop::collection::vec(0..n as u32, 0..40)), 0..6),
-                prop::collection::vec(0..n as u32, 1..5),
-                prop::sample::select(vec![0.0f32, 0.5, 1.0, 1.5, 2.0, 3.0]),
-                prop::option::of(1u32..30),
-            )
-        })
-    }
-
-    proptest! {
-        #[test]
-        fn search_matches_brute_force((map, files, keys, t, max_frames) in case()) {
-            let mut index = Index::new(map.len());
-            // Junk that must be replaced or removed before searching.
-            index.add_file(100, &[0; 7]);
-            for (file, _) in &files {
-                index.add_file(*file, &[0, 0, 0]);
-            }
-            let mut kept: BTreeMap<FileId, Vec<u32>> = BTreeMap::new();
-            for (file, bmus) in &files {
-                index.add_file(*file, bmus);
-                kept.insert(*file, bmus.clone());
-            }
-            prop_assert!(index.remove_file(100));
-            let kept: Vec<(FileId, Vec<u32>)> = kept.into_iter().collect();
-            prop_assert_eq!(index.files(), kept.iter().filter(|f| !f.1.is_empty()).count());
-            prop_assert_eq!(&Index::from_runs(map.len(), index.iter()), &index);
-
-            let q = Query::new(keys.clone(), t, max_frames).unwrap();
-            let got = search(&index, &map, &q).unwrap();
-            let (segments, n_files) = brute_force(&kept, &map, &keys, t, max_frames);
-            prop_assert_eq!(got.segments, segments);
-            prop_assert_eq!(got.files, n_files);
-        }
-    }
-}
+mod tests;

@@ -2,7 +2,7 @@
 //! mirrored (left and right points swapped, the lateral axis negated, the travel velocity's
 //! lateral part negated), mapped to its nearest node and searched as well.
 
-use crate::index::{self, Index, Plan, Query, SearchError, SearchResult};
+use crate::index::{self, Found, Index, Plan, Query, SearchError};
 use crate::map::Map;
 use crate::point::POINTS;
 use crate::pose::{DIM, POSTURE_DIM};
@@ -40,8 +40,12 @@ pub fn mirror_node(map: &Map, node: u32) -> u32 {
 /// A search that also looked for the mirrored motion.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct MirroredResult {
-    /// Segments of both searches, sorted by `(file, start, end)`; `files` counts both.
-    pub result: SearchResult,
+    /// Segments of both searches with their ends, sorted by `(file, start, end)`.
+    pub found: Vec<Found>,
+    /// Distinct takes among them (both searches').
+    pub files: usize,
+    /// The query's keys' expanded node sets.
+    pub expanded: Vec<Vec<u32>>,
     /// For each segment: found only through the mirrored keys.
     pub mirrored: Vec<bool>,
     /// The mirrored key nodes, in key order.
@@ -84,26 +88,22 @@ pub fn search_mirrored(
 
 /// The two searches of a [`MirrorPlan`], merged as [`search_mirrored`] does.
 pub fn run_mirrored(index: &Index, plan: &MirrorPlan) -> Result<MirroredResult, SearchError> {
-    let plain = index::run(index, &plan.plain)?;
-    let other = index::run(index, &plan.twin)?;
+    let plain = index::run_found(index, &plan.plain)?;
+    let other = index::run_found(index, &plan.twin)?;
     let keys = plan.twin.query().keys().to_vec();
-    let mut all: Vec<(index::Segment, bool)> = plain
-        .segments
+    let mut all: Vec<(Found, bool)> = plain
+        .found
         .iter()
-        .map(|s| (*s, false))
-        .chain(other.segments.iter().map(|s| (*s, true)))
+        .map(|f| (*f, false))
+        .chain(other.found.iter().map(|f| (*f, true)))
         .collect();
-    all.sort_by_key(|(s, m)| (s.file, s.start, s.end, *m));
-    all.dedup_by(|b, a| a.0 == b.0);
-    let mut files: Vec<_> = all.iter().map(|(s, _)| s.file).collect();
-    files.dedup();
-    let (segments, mirrored) = all.into_iter().unzip();
+    all.sort_by_key(|(f, m)| (f.segment, *m));
+    all.dedup_by(|b, a| a.0.segment == b.0.segment);
+    let (found, mirrored): (Vec<Found>, Vec<bool>) = all.into_iter().unzip();
     Ok(MirroredResult {
-        result: SearchResult {
-            segments,
-            files: files.len(),
-            expanded: plain.expanded,
-        },
+        files: index::distinct_files(&found),
+        found,
+        expanded: plain.expanded,
         mirrored,
         keys,
     })

@@ -34,10 +34,10 @@ impl<'a> Narrow<'a> {
     }
 
     /// Keeps the segments this narrowing lets through (segments come grouped by take).
-    pub fn retain(&self, segments: &mut Vec<Segment>) {
+    pub fn retain<S: AsRef<Segment>>(&self, segments: &mut Vec<S>) {
         index::retain_files(segments, self.take);
         if let Some(keep) = self.segment {
-            segments.retain(|s| keep(s));
+            segments.retain(|s| keep(s.as_ref()));
         }
     }
 }

@@ -24,7 +24,7 @@
 //! computed once per map too ([`unit`]).
 
 use crate::fit::distance;
-use crate::index::{FileId, Segment};
+use crate::index::{FileId, Found, Segment};
 use crate::map::Map;
 
 /// The weight of the detour in the score ([`Scorer`]); chosen with `cargo bench --bench eval`.
@@ -133,6 +133,11 @@ impl Scorer {
         }
     }
 
+    /// The number of collapsed keys it scores for.
+    pub fn keys(&self) -> usize {
+        self.tables.len()
+    }
+
     /// The score of frames `start..=end` of a file whose frames are `track`; a segment
     /// outside it (a file that changed under the caller) scores `f32::INFINITY`.
     pub fn score(&self, track: Track, start: u32, end: u32) -> f32 {
@@ -177,8 +182,30 @@ impl Scorer {
         if m > 1 {
             fit.push(self.tables[m - 1][frames[frames.len() - 1] as usize]);
         }
-        let path = (to - from).max(0.0) / self.unit;
-        Some((path - self.direct).max(0.0) / (self.direct + 1.0))
+        Some(self.detour((to - from).max(0.0)))
+    }
+
+    /// [`Scorer::score`] of a found segment from its ends alone (no take read): the same
+    /// score for one or two collapsed keys, whose fit is measured at the segment's first and
+    /// last frame; `None` with a middle key, whose fit needs every frame.
+    pub fn score_found(&self, found: &Found) -> Option<f32> {
+        let m = self.tables.len();
+        if m == 0 || m > 2 {
+            return None;
+        }
+        let (a, b) = (found.first, found.last);
+        let fit = [
+            *self.tables[0].get(a.node as usize)?,
+            *self.tables[m - 1].get(b.node as usize)?,
+        ];
+        let detour = self.detour((b.path - a.path).max(0.0));
+        Some(total(&fit[..m], detour, self.detour_weight))
+    }
+
+    /// The detour of a path of length `path` (the model vectors' units).
+    fn detour(&self, path: f32) -> f32 {
+        let path = path / self.unit;
+        (path - self.direct).max(0.0) / (self.direct + 1.0)
     }
 
     /// The score of its parts: the mean key fit plus the weighted detour.

@@ -15,7 +15,7 @@
 use super::query::{FitOn, Ranking};
 use super::{Answer, Generation, Hit, QueryError, Span, StoredVectors};
 use crate::fit;
-use crate::index::{self, FileId, Plan, Query, Segment};
+use crate::index::{self, FileId, Found, Plan, Query, Segment};
 use crate::mirror::{self, MirrorPlan};
 use crate::narrow::Narrow;
 use crate::rank::{self, Order, Parts, Scorer};
@@ -163,39 +163,34 @@ impl Generation {
         ranking: &Ranking,
         narrow: &Narrow,
     ) -> Result<KeyCandidates, QueryError> {
-        let (r, only, twin_keys, twin_postures) = match &planned.kind {
+        let (mut found, mut only, expanded, twin_keys, twin_postures) = match &planned.kind {
             Kind::Mirror(plan, twin) => {
                 let m = mirror::run_mirrored(self.index(), plan)?;
-                let mut r = m.result;
-                let (mut plain, mut only) = (Vec::with_capacity(r.segments.len()), Vec::new());
-                for (seg, &o) in r.segments.iter().zip(&m.mirrored) {
-                    if o { only.push(*seg) } else { plain.push(*seg) }
+                let (mut plain, mut only) = (Vec::with_capacity(m.found.len()), Vec::new());
+                for (f, &o) in m.found.iter().zip(&m.mirrored) {
+                    if o { only.push(*f) } else { plain.push(*f) }
                 }
-                r.segments = plain;
-                narrow.retain(&mut only);
-                (r, only, m.keys, twin.clone())
+                (plain, only, m.expanded, m.keys, twin.clone())
             }
-            Kind::Plain(plan) => (
-                index::run(self.index(), plan)?,
-                Vec::new(),
-                Vec::new(),
-                Vec::new(),
-            ),
+            Kind::Plain(plan) => {
+                let r = index::run_found(self.index(), plan)?;
+                (r.found, Vec::new(), r.expanded, Vec::new(), Vec::new())
+            }
         };
-        let mut segments = r.segments;
-        narrow.retain(&mut segments);
-        let files = distinct_files(&segments, &only);
-        let total = segments.len() + only.len();
+        narrow.retain(&mut found);
+        narrow.retain(&mut only);
+        let files = distinct_files(&found, &only);
+        let total = found.len() + only.len();
         if ranking.order == Order::File && only.is_empty() {
             // Already in file order: only the returned ones need a score.
-            segments.truncate(ranking.limit);
+            found.truncate(ranking.limit);
         }
         let scorer = |keys: &[u32]| {
             Scorer::with_weight(self.map(), self.unit(), keys, ranking.detour_weight)
         };
         let plain = scorer(planned.query().keys());
         let twin = (!only.is_empty()).then(|| scorer(&twin_keys));
-        let mut kept = self.scored(&plain, &segments, false);
+        let mut kept = self.scored(&plain, &found, false);
         if let Some(twin) = &twin {
             kept.extend(self.scored(twin, &only, true));
         }
@@ -205,7 +200,7 @@ impl Generation {
             generation: self.id(),
             files,
             total,
-            expanded: r.expanded,
+            expanded,
             ranking: *ranking,
             unit: self.unit(),
             dim: self.map().dim,
@@ -216,23 +211,35 @@ impl Generation {
     }
 
     /// The segments with their model scores, in their order; their parts are left for
-    /// [`Generation::with_parts`] to fill in for the kept ones. A large answer is scored on
-    /// every core: its cost is one take's frames a segment, mostly cache misses, and a node
-    /// of a large archive of short takes has thousands of segments in as many takes.
-    fn scored(&self, scorer: &Scorer, segments: &[Segment], mirrored: bool) -> Vec<Candidate> {
-        let score = |fit: &mut Vec<f32>, &segment: &Segment| Candidate {
-            segment,
+    /// [`Generation::with_parts`] to fill in for the kept ones. With one or two keys a score
+    /// comes from the segment's ends ([`Scorer::score_found`]), so thousands of segments in
+    /// as many takes cost no read of a take; with a middle key each segment's frames are read
+    /// from its take, on every core for a large answer (mostly cache misses).
+    fn scored(&self, scorer: &Scorer, found: &[Found], mirrored: bool) -> Vec<Candidate> {
+        let candidate = |found: &Found, score| Candidate {
+            segment: found.segment,
             mirrored,
-            score: self.track(segment.file).map_or(f32::INFINITY, |t| {
-                scorer.score_with(t, segment.start, segment.end, fit)
-            }),
+            score,
             parts: Parts::default(),
         };
-        if segments.len() < PARALLEL_SCORING {
-            let mut fit = Vec::new();
-            return segments.iter().map(|s| score(&mut fit, s)).collect();
+        if scorer.keys() <= 2 {
+            return found
+                .iter()
+                .map(|f| candidate(f, scorer.score_found(f).unwrap_or(f32::INFINITY)))
+                .collect();
         }
-        segments
+        let score = |fit: &mut Vec<f32>, f: &Found| {
+            let s = f.segment;
+            let score = self
+                .track(s.file)
+                .map_or(f32::INFINITY, |t| scorer.score_with(t, s.start, s.end, fit));
+            candidate(f, score)
+        };
+        if found.len() < PARALLEL_SCORING {
+            let mut fit = Vec::new();
+            return found.iter().map(|f| score(&mut fit, f)).collect();
+        }
+        found
             .par_iter()
             .with_min_len(PARALLEL_SCORING / 4)
             .map_init(Vec::new, score)
@@ -415,11 +422,15 @@ impl KeyCandidates {
 }
 
 /// Distinct takes of two lists of segments, each grouped by take.
-fn distinct_files(segments: &[Segment], more: &[Segment]) -> usize {
+fn distinct_files(segments: &[Found], more: &[Found]) -> usize {
     if more.is_empty() {
         return index::distinct_files(segments);
     }
-    let mut files: Vec<FileId> = segments.iter().chain(more).map(|s| s.file).collect();
+    let mut files: Vec<FileId> = segments
+        .iter()
+        .chain(more)
+        .map(|f| f.segment.file)
+        .collect();
     files.sort_unstable();
     files.dedup();
     files.len()

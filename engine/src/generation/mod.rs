@@ -153,13 +153,14 @@ impl Generation {
     pub fn with_index(
         record: GenerationRecord,
         nodes: HashMap<FileId, Arc<[u32]>>,
-        index: Index,
+        mut index: Index,
     ) -> Generation {
         let frames = frame_counts(record.map.len(), nodes.values());
-        let takes = nodes
+        let takes: HashMap<FileId, Frames, BuildHasherDefault<IdHasher>> = nodes
             .into_iter()
             .map(|(f, nodes)| (f, Frames::of(&record.map, nodes)))
             .collect();
+        index.set_paths(|f| takes.get(&f).map(|t| &*t.path));
         Generation {
             searcher: Arc::new(BmuSearcher::new(&record.map)),
             levels: Arc::new(levels::levels(&record.map, &record.clustering, &frames)),
@@ -174,8 +175,9 @@ impl Generation {
     /// Adds (or replaces) a take's nodes and runs.
     pub fn add_take(&mut self, file: FileId, nodes: Arc<[u32]>) {
         self.remove_take(file);
-        self.index.add_file(file, &nodes);
-        self.takes.insert(file, Frames::of(&self.record.map, nodes));
+        let frames = Frames::of(&self.record.map, nodes);
+        self.index.add_track(file, &frames.nodes, &frames.path);
+        self.takes.insert(file, frames);
     }
 
     /// Drops a take's nodes and runs.

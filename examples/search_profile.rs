@@ -1,7 +1,7 @@
 //! Times in-process searches on a daemon's index database, to see where a slow query's time
 //! goes: the serving generation loaded as the daemon loads it, then its own `search` (the
 //! paper's steps, scoring, and the re-ranking on the stored frames the daemon reads through
-//! [`StoredTakes`]) beside the expansion alone.
+//! [`StoredTakes`]), each phase apart, beside the expansion alone.
 //! `cargo run --release --example search_profile -- DB [T ...]`.
 
 use motionmap_daemon::archive::StoredTakes;
@@ -38,6 +38,7 @@ fn main() {
     } {
         for n in [1usize, 2, 4] {
             let (mut lat, mut expand_s, mut segs) = (Vec::new(), 0.0, 0);
+            let (mut first, mut reread, mut frames) = (Vec::new(), Vec::new(), Vec::new());
             for (_, b) in &firsts {
                 let keys: Vec<u32> = (0..n).map(|k| b[(2 * k + 1) * b.len() / (2 * n)]).collect();
                 let t0 = Instant::now();
@@ -47,20 +48,41 @@ fn main() {
                 expand_s += t0.elapsed().as_secs_f64();
                 let q = Query::new(keys, t, None).unwrap();
                 let t0 = Instant::now();
-                let answer = g
-                    .search_keys(q, &[], false, &ranking, &Narrow::all(), &stored)
-                    .unwrap();
-                lat.push(t0.elapsed());
+                let planned = g.plan(q, false).unwrap();
+                let candidates = g.search(&planned, &ranking, &Narrow::all()).unwrap();
+                let t1 = Instant::now();
+                let answer = candidates.rerank(&stored);
+                let t2 = Instant::now();
+                lat.push(t2 - t0);
+                first.push(t1 - t0);
+                reread.push(t2 - t1);
                 segs += answer.total;
+                frames.push(
+                    answer
+                        .hits
+                        .iter()
+                        .map(|h| (h.end - h.start + 1) as u64)
+                        .sum::<u64>(),
+                );
             }
-            lat.sort();
+            for v in [&mut lat, &mut first, &mut reread] {
+                v.sort();
+            }
+            frames.sort();
+            let q = |v: &[std::time::Duration], p: usize| v[v.len() * p / 100];
             println!(
-                "T {t} keys {n}: search and rank on the stored frames (best 100) p50 {:?} p99 {:?} max {:?}; expand alone {:.0} µs/query; {} segments/query",
-                lat[lat.len() / 2],
-                lat[lat.len() * 99 / 100],
+                "T {t} keys {n}: search and rank on the stored frames (best 100) p50 {:?} p99 {:?} max {:?} (first phase p50 {:?} p99 {:?}, re-ranking p50 {:?} p99 {:?}); expand alone {:.0} µs/query; {} segments/query; frames of the hits p50 {} p99 {}",
+                q(&lat, 50),
+                q(&lat, 99),
                 lat.last().unwrap(),
+                q(&first, 50),
+                q(&first, 99),
+                q(&reread, 50),
+                q(&reread, 99),
                 expand_s * 1e6 / lat.len() as f64,
-                segs / lat.len()
+                segs / lat.len(),
+                frames[frames.len() / 2],
+                frames[frames.len() * 99 / 100]
             );
         }
     }

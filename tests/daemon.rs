@@ -603,6 +603,97 @@ async fn an_index_of_the_old_schema_is_kept_and_rebuilt_from_the_archive() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A database of schema 2 (whole-take vectors, `tests/fixtures/schema-v2`, made by motionmapd
+/// before the vectors were chunked) holding two tags, one on a whole take and one on frames
+/// 10..=40 of the other with a note: kept aside, the index rebuilt from the archive, and the
+/// tags carried over as they were, back on their takes and searchable.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_index_of_schema_2_is_rebuilt_and_keeps_its_tags() {
+    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures");
+    let dir = temp_dir("schema-v2");
+    let archive = dir.join("archive");
+    std::fs::create_dir_all(&archive).unwrap();
+    for take in ["take_001.bvh", "take_002.bvh"] {
+        std::fs::copy(fixtures.join("schema-v1").join(take), archive.join(take)).unwrap();
+    }
+    let db = dir.join("motionmap.redb");
+    std::fs::copy(fixtures.join("schema-v2/motionmap.redb"), &db).unwrap();
+    let daemon = Daemon::start(&archive, &db, &[]);
+    let client = connect(&daemon).await;
+    daemon
+        .wait_status(&client, 60, "the rebuilt index", |s| {
+            s.files_indexed == 2 && s.generation >= 1 && !s.training
+        })
+        .await;
+    assert!(daemon.log_text().contains("written by an older motionmapd"));
+    assert!(dir.join("motionmap.redb.schema-2.bak").is_file());
+    let tags = client.list_tags("", &[], false).await.unwrap();
+    let got: Vec<_> = tags
+        .iter()
+        .map(|t| {
+            let t = t.clone();
+            (
+                t.id,
+                t.file,
+                t.start,
+                t.end,
+                t.tags,
+                t.note,
+                t.author,
+                t.created_ms,
+                t.stale,
+            )
+        })
+        .collect();
+    let (one, two) = (1_797_887_397_033, 1_797_887_397_039);
+    assert_eq!(
+        got,
+        vec![
+            (
+                1,
+                "take_001.bvh".into(),
+                None,
+                None,
+                vec!["approved".to_string()],
+                String::new(),
+                "local".into(),
+                one,
+                false
+            ),
+            (
+                2,
+                "take_002.bvh".into(),
+                Some(10),
+                Some(40),
+                vec!["jump".to_string()],
+                "clean the feet".into(),
+                "local".into(),
+                two,
+                false
+            ),
+        ]
+    );
+    assert!(
+        client.list_tags("", &[], true).await.unwrap().is_empty(),
+        "no orphans"
+    );
+    // The range tag narrows a search to its frames of its take.
+    let node = client.locate("take_002.bvh", 25).await.unwrap().node;
+    let mut request = search_req(&[node]);
+    request.tags = vec!["jump".into()];
+    let found = client.search(request).await.unwrap();
+    assert!(!found.segments.is_empty(), "{found:?}");
+    assert!(
+        found
+            .segments
+            .iter()
+            .all(|g| g.file == "take_002.bvh" && g.start <= 40 && g.end >= 10),
+        "{found:?}"
+    );
+    assert!(daemon.terminate().success());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// SIGTERM ends open event streams (a `motionmap watch` and a library watcher) and the
 /// daemon exits at once, instead of waiting for watchers that never hang up.
 #[tokio::test(flavor = "multi_thread")]

@@ -269,19 +269,7 @@ pub(super) fn decode_u32s(v: &[u8], table: &'static str, file: u32) -> Result<Ve
         .collect())
 }
 
-/// Bare little-endian `f32`s (posture vectors), without a length.
-pub(super) fn encode_f32s(v: &[f32]) -> Vec<u8> {
-    v.iter().flat_map(|x| x.to_le_bytes()).collect()
-}
-
-/// The `f32`s of a vectors value (a trailing partial float is ignored).
-pub(super) fn decode_f32s(v: &[u8]) -> Vec<f32> {
-    let mut out = Vec::new();
-    decode_f32s_into(v, &mut out);
-    out
-}
-
-/// [`decode_f32s`] appending to `out`.
+/// The `f32`s of a vectors value appended to `out` (a trailing partial float is ignored).
 pub(super) fn decode_f32s_into(v: &[u8], out: &mut Vec<f32>) {
     out.extend(
         v.chunks_exact(4)

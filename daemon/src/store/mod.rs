@@ -23,13 +23,15 @@ mod copy;
 mod handle;
 mod library;
 pub mod tags;
+pub(super) mod vectors;
+
+use vectors::VECTORS;
 #[cfg(test)]
 mod tests;
 
 use codec::{
-    decode_f32s, decode_f32s_into, decode_file, decode_generation, decode_sample, decode_track,
-    decode_u32s, encode_f32s, encode_file, encode_generation, encode_sample, encode_track,
-    encode_u32s, read_u64, sample_file,
+    decode_file, decode_generation, decode_sample, decode_track, decode_u32s, encode_file,
+    encode_generation, encode_sample, encode_track, encode_u32s, read_u64, sample_file,
 };
 pub use copy::restore;
 use handle::Handle;
@@ -41,8 +43,9 @@ pub use tags::{NewTag, Tag, TagBook};
 /// The on-disk format version this build reads and writes. Version 2: posture vectors grew
 /// from 54 to 57 floats (the travel velocity), so version 1's vectors, samples and maps
 /// cannot be read as they are; the index is rebuilt from the archive instead
-/// ([`Store::open_or_rebuild`]).
-pub const SCHEMA_VERSION: u64 = 2;
+/// ([`Store::open_or_rebuild`]). Version 3: a take's vectors are kept in chunks
+/// ([`vectors`]) where version 2 kept them in one value; its tags are carried over.
+pub const SCHEMA_VERSION: u64 = 3;
 
 /// redb's page cache (its default is 1 GiB, most of a large archive's resident memory; the
 /// operating system caches the file as well, and scans stream through it).
@@ -51,7 +54,6 @@ const CACHE_BYTES: usize = 128 << 20;
 const META: TableDefinition<&str, &[u8]> = TableDefinition::new("meta");
 const FILES: TableDefinition<u32, &[u8]> = TableDefinition::new("files");
 const PATHS: TableDefinition<&str, u32> = TableDefinition::new("paths");
-const VECTORS: TableDefinition<u32, &[u8]> = TableDefinition::new("vectors");
 /// Samples in selection order: seq → (file, frame, vector).
 const SAMPLES: TableDefinition<u64, &[u8]> = TableDefinition::new("samples");
 const GENERATIONS: TableDefinition<u64, &[u8]> = TableDefinition::new("generations");
@@ -411,11 +413,9 @@ impl Store {
     pub fn vectors(&self, file: u32) -> Result<Vec<f32>> {
         self.handle.read(|db| {
             let txn = db.begin_read()?;
-            let table = txn.open_table(VECTORS)?;
-            Ok(match table.get(file)? {
-                Some(v) => decode_f32s(v.value()),
-                None => Vec::new(),
-            })
+            let mut out = Vec::new();
+            vectors::read_all(&txn.open_table(VECTORS)?, file, &mut out)?;
+            Ok(out)
         })
     }
 
@@ -434,9 +434,7 @@ impl Store {
         let mut buf: Vec<f32> = Vec::new();
         for &file in files {
             buf.clear();
-            if let Some(v) = table.get(file)? {
-                decode_f32s_into(v.value(), &mut buf);
-            }
+            vectors::read_all(&table, file, &mut buf)?;
             if !f(file, &buf) {
                 break;
             }
@@ -456,18 +454,10 @@ impl Store {
         let txn = self.handle.read(|db| Ok(db.begin_read()?))?;
         let table = txn.open_table(VECTORS)?;
         let mut buf: Vec<f32> = Vec::new();
-        let mut i = 0;
-        while i < spans.len() {
-            let file = spans[i].file;
-            let value = table.get(file)?;
-            let bytes = value.as_ref().map(|v| v.value()).unwrap_or_default();
-            while i < spans.len() && spans[i].file == file {
-                if let Some(b) = spans[i].slice(bytes, dim * 4) {
-                    buf.clear();
-                    decode_f32s_into(b, &mut buf);
-                    f(i, &buf);
-                }
-                i += 1;
+        let mut reader = vectors::SpanReader::new(&table);
+        for (i, s) in spans.iter().enumerate() {
+            if reader.read(s.file, (s.start, s.end), dim, &mut buf)? {
+                f(i, &buf);
             }
         }
         Ok(())
@@ -573,7 +563,7 @@ impl Store {
         Ok(vec![
             ("files", txn.open_table(FILES)?.len()?),
             ("paths", txn.open_table(PATHS)?.len()?),
-            ("vectors", txn.open_table(VECTORS)?.len()?),
+            ("vector chunks", txn.open_table(VECTORS)?.len()?),
             ("samples", txn.open_table(SAMPLES)?.len()?),
             ("generations", txn.open_table(GENERATIONS)?.len()?),
             ("bmus", txn.open_table(BMUS)?.len()?),
@@ -594,8 +584,7 @@ fn write_indexed(
     remove_file_data(txn, id, true)?;
     write_record(txn, take.record)?;
     {
-        let mut vectors = txn.open_table(VECTORS)?;
-        vectors.insert(id, encode_f32s(take.vectors).as_slice())?;
+        vectors::insert(txn, id, take.vectors)?;
         let mut samples = txn.open_table(SAMPLES)?;
         let first = samples.last()?.map_or(0, |(k, _)| k.value() + 1);
         for (seq, (src, v)) in (first..).zip(take.new_samples) {
@@ -646,7 +635,7 @@ fn remove_file_data(txn: &WriteTransaction, id: u32, keep_record: bool) -> Resul
             paths.remove(old?.path.as_str())?;
         }
     }
-    txn.open_table(VECTORS)?.remove(id)?;
+    vectors::remove(txn, id)?;
     txn.open_table(FACTS)?.remove(id)?;
     txn.open_table(SAMPLES)?
         .retain(|_, v| sample_file(v) != Some(id))?;

@@ -17,7 +17,7 @@
 //!
 //! The store mirrors the tags in memory ([`TagBook`]) after every commit that changes them.
 
-use super::codec::{decode_f32s, decode_file, read_u64};
+use super::codec::{decode_file, read_u64};
 use super::{FILES, FileState, META, PATHS, Result, StoreError, VECTORS};
 use crate::store::FileRecord;
 use motionmap_engine::{pose, take};
@@ -357,10 +357,8 @@ fn take_at(txn: &WriteTransaction, path: &str) -> Result<Option<(FileRecord, Vec
     let Some(record) = decode_file_at(txn, id)? else {
         return Ok(None);
     };
-    let vectors = match txn.open_table(VECTORS)?.get(id)? {
-        Some(v) => decode_f32s(v.value()),
-        None => Vec::new(),
-    };
+    let mut vectors = Vec::new();
+    super::vectors::read_all(&txn.open_table(VECTORS)?, id, &mut vectors)?;
     Ok(Some((record, vectors)))
 }
 

@@ -9,6 +9,7 @@ use proptest::prelude::*;
 mod disk;
 mod library;
 mod model;
+mod vectors;
 
 /// Overwrites the schema number of the database at `path`.
 fn write_schema(path: &Path, version: u64) {

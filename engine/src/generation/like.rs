@@ -3,7 +3,7 @@
 //! lock, then re-ranked by banded DTW on the stored posture vectors outside it.
 
 use super::query::{Answer, hit};
-use super::{Generation, QueryError, StoredVectors};
+use super::{Generation, QueryError, Span, StoredVectors};
 use crate::index::{FileId, Plan, Query};
 use crate::narrow::Narrow;
 use crate::rank::Order;
@@ -120,38 +120,31 @@ impl Generation {
 
 impl LikeCandidates {
     /// The candidates re-ranked by banded DTW between the clip's posture vectors and each
-    /// candidate's ([`similar::rerank_sequences`]), read from `vectors` in one visit (each
-    /// candidate resampled as its take goes by), and the best `limit` in `order`.
+    /// candidate's ([`similar::rerank_sequences`]), only their frames read from `vectors`
+    /// in one visit of their spans, and the best `limit` in `order`.
     pub fn rerank(
         mut self,
         vectors: &dyn StoredVectors,
         order: Order,
         limit: usize,
     ) -> Result<Answer, QueryError> {
-        let mut by_file: Vec<(FileId, usize)> = self
-            .found
-            .best
-            .iter()
-            .enumerate()
-            .map(|(i, c)| (c.segment.file, i))
+        // Each candidate's frames and the clip's, by take (the clip last, as `usize::MAX`).
+        let clip = self.clip;
+        let mut spans: Vec<(Span, usize)> = (self.found.best.iter().enumerate())
+            .map(|(i, c)| (span(c.segment.file, c.segment.start, c.segment.end), i))
+            .chain([(span(clip.file, clip.start, clip.end), usize::MAX)])
             .collect();
-        by_file.sort_unstable();
-        let mut ids: Vec<FileId> = by_file.iter().map(|&(f, _)| f).collect();
-        ids.push(self.clip.file);
-        ids.sort_unstable();
-        ids.dedup();
-        let (len, dim, clip) = (similar::DTW_LEN, self.dim, self.clip);
+        spans.sort_unstable();
+        let list: Vec<Span> = spans.iter().map(|&(s, _)| s).collect();
+        let (len, dim) = (similar::DTW_LEN, self.dim);
         let mut seqs: Vec<Option<Vec<f32>>> = vec![None; self.found.best.len()];
         let mut query = None;
-        let best = &self.found.best;
-        vectors.visit(&ids, &mut |id, v| {
-            if id == clip.file {
-                query = similar::resample(v, dim, clip.start, clip.end, len);
-            }
-            let from = by_file.partition_point(|&(f, _)| f < id);
-            for &(_, i) in by_file[from..].iter().take_while(|&&(f, _)| f == id) {
-                let seg = best[i].segment;
-                seqs[i] = similar::resample(v, dim, seg.start, seg.end, len);
+        vectors.visit_spans(&list, dim, &mut |j, frames| {
+            let (s, i) = spans[j];
+            let seq = similar::resample(frames, dim, 0, s.end - s.start, len);
+            match seqs.get_mut(i) {
+                Some(slot) => *slot = seq,
+                None => query = seq,
             }
         });
         let query = query.ok_or(QueryError::ClipVectorsMissing)?;
@@ -165,4 +158,9 @@ impl LikeCandidates {
             expanded: std::mem::take(&mut found.expanded),
         })
     }
+}
+
+/// Frames `start..=end` of take `file`.
+fn span(file: FileId, start: u32, end: u32) -> Span {
+    Span { file, start, end }
 }

@@ -6,7 +6,7 @@ use crate::store::{Change, FileRecord, FileState, IndexedTake, NewTag, Store, St
 use motionmap_engine::pose;
 use std::path::{Path, PathBuf};
 
-fn dir(name: &str) -> PathBuf {
+pub(super) fn dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("mm-store-lib-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
@@ -14,13 +14,13 @@ fn dir(name: &str) -> PathBuf {
 }
 
 /// `frames` frames whose floats are `seed` + the frame number.
-fn frames(seed: f32, frames: usize) -> Vec<f32> {
+pub(super) fn frames(seed: f32, frames: usize) -> Vec<f32> {
     (0..frames)
         .flat_map(|f| std::iter::repeat_n(seed + f as f32, pose::DIM))
         .collect()
 }
 
-fn record(id: u32, path: &str, hash: u64, frames: u32) -> FileRecord {
+pub(super) fn record(id: u32, path: &str, hash: u64, frames: u32) -> FileRecord {
     FileRecord {
         id,
         path: path.into(),
@@ -35,7 +35,7 @@ fn record(id: u32, path: &str, hash: u64, frames: u32) -> FileRecord {
     }
 }
 
-fn index(store: &Store, r: &FileRecord, vectors: &[f32]) {
+pub(super) fn index(store: &Store, r: &FileRecord, vectors: &[f32]) {
     store
         .put_indexed(&IndexedTake {
             record: r,

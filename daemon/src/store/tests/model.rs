@@ -772,7 +772,13 @@ impl Model {
             counts: vec![
                 ("files", self.files.len() as u64),
                 ("paths", self.paths.len() as u64),
-                ("vectors", self.vectors.len() as u64),
+                (
+                    "vector chunks",
+                    self.vectors
+                        .values()
+                        .map(|v| (v.len() * 4).div_ceil(crate::store::vectors::CHUNK_BYTES) as u64)
+                        .sum(),
+                ),
                 ("samples", self.samples.len() as u64),
                 ("generations", self.generations.len() as u64),
                 ("bmus", self.bmus.len() as u64),

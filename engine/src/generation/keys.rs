@@ -293,6 +293,10 @@ fn comparator(order: Order) -> fn(&Candidate, &Candidate) -> std::cmp::Ordering 
     }
 }
 
+/// Frames of the kept candidates from which their fits are measured in two halves at once
+/// ([`KeyCandidates::fit_frames`]): about a millisecond of reading and measuring.
+const PARALLEL_FIT_FRAMES: u64 = 4096;
+
 /// Segments from which an answer is scored on every core ([`Generation::scored`]).
 const PARALLEL_SCORING: usize = 4096;
 
@@ -389,7 +393,19 @@ impl KeyCandidates {
     }
 
     /// Every kept segment's fit on its frames, in units of d̃ (`None` where they are missing).
+    /// Candidates of many frames (idle runs, long segments between keys) are read and measured
+    /// in two halves at once, one on a scoped thread of its own (not the rayon pool, which a
+    /// retrain or an indexing batch may hold for seconds).
     fn fit_frames(&self, vectors: &dyn StoredVectors) -> Vec<Option<Vec<f32>>> {
+        self.fit_frames_from(vectors, PARALLEL_FIT_FRAMES)
+    }
+
+    /// [`KeyCandidates::fit_frames`] in two halves from `parallel` frames on.
+    pub(super) fn fit_frames_from(
+        &self,
+        vectors: &dyn StoredVectors,
+        parallel: u64,
+    ) -> Vec<Option<Vec<f32>>> {
         let mut order: Vec<usize> = (0..self.kept.len()).collect();
         order.sort_unstable_by_key(|&i| self.kept[i].segment);
         let spans: Vec<Span> = order
@@ -406,17 +422,41 @@ impl KeyCandidates {
         let (dim, unit) = (self.dim, self.unit);
         let plain: Vec<&[f32]> = self.postures.iter().map(Vec::as_slice).collect();
         let twin: Vec<&[f32]> = self.twin_postures.iter().map(Vec::as_slice).collect();
+        // The fits of `spans[from..]`'s, as (index into `kept`, fit).
+        let visit = |spans: &[Span], from: usize| {
+            let mut out = Vec::with_capacity(spans.len());
+            vectors.visit_spans(spans, dim, &mut |j, frames| {
+                let i = order[from + j];
+                let keys = if self.kept[i].mirrored { &twin } else { &plain };
+                let fit = fit::frame_fit(keys, frames, dim);
+                out.push((i, fit.into_iter().map(|d| d / unit).collect::<Vec<f32>>()));
+            });
+            out
+        };
+        let frames: Vec<u64> = spans
+            .iter()
+            .scan(0u64, |sum, s| {
+                *sum += u64::from(s.end - s.start) + 1;
+                Some(*sum)
+            })
+            .collect();
+        let total = frames.last().copied().unwrap_or(0);
+        let found = if total < parallel || spans.len() < 2 {
+            visit(&spans, 0)
+        } else {
+            let mid = frames.partition_point(|&f| f < total / 2).max(1);
+            let (left, right) = spans.split_at(mid);
+            std::thread::scope(|scope| {
+                let other = scope.spawn(|| visit(right, mid));
+                let mut found = visit(left, 0);
+                found.extend(other.join().unwrap_or_default());
+                found
+            })
+        };
         let mut fits = vec![None; self.kept.len()];
-        vectors.visit_spans(&spans, dim, &mut |j, frames| {
-            let i = order[j];
-            let keys = if self.kept[i].mirrored { &twin } else { &plain };
-            fits[i] = Some(
-                fit::frame_fit(keys, frames, dim)
-                    .into_iter()
-                    .map(|d| d / unit)
-                    .collect(),
-            );
-        });
+        for (i, fit) in found {
+            fits[i] = Some(fit);
+        }
         fits
     }
 }

@@ -66,8 +66,9 @@ pub enum QueryError {
 }
 
 /// Stored posture vectors a query reads after its candidates are known (the daemon's store;
-/// memory for the harness). Vectors are frame-major, [`Map::dim`] floats per frame.
-pub trait StoredVectors {
+/// memory for the harness). Vectors are frame-major, [`Map::dim`] floats per frame. `Sync`:
+/// a large re-ranking reads from two threads.
+pub trait StoredVectors: Sync {
     /// Calls `f` with each of the takes `ids` (ascending, no repeats) that has vectors. A
     /// reader that fails stops early and reports its error itself.
     fn visit(&self, ids: &[FileId], f: &mut dyn FnMut(FileId, &[f32]));

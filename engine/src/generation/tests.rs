@@ -379,3 +379,29 @@ fn a_segment_filter_narrows_before_the_count_and_the_limit() {
         "the filter passes everything: {plain:?}"
     );
 }
+
+/// The re-ranking's fits are the same read in two halves at once as in one pass, for plain
+/// and mirrored candidates, and a candidate whose frames the store lacks has none either way.
+#[test]
+fn fits_read_in_two_halves_are_the_fits_read_in_one() {
+    let takes = takes();
+    let g = built(&takes).generation;
+    let nodes = g.nodes_of(takes[1].0).unwrap().clone();
+    let query = Query::new(vec![nodes[10], nodes[150]], 2.0 * g.t_step(), None).unwrap();
+    let planned = g.plan(query, true).unwrap();
+    let candidates = g
+        .search(&planned, &Ranking::new(Order::Rank, 50), &Narrow::all())
+        .unwrap();
+    // All but the first take's vectors: its candidates have no fit.
+    let stored = stored(&takes);
+    let partial = &stored[1..];
+    for vectors in [stored.as_slice(), partial] {
+        let one = candidates.fit_frames_from(&vectors, u64::MAX);
+        let two = candidates.fit_frames_from(&vectors, 0);
+        assert!(one.len() >= 2, "{one:?}");
+        assert_eq!(one, two);
+        assert!(one.iter().any(Option::is_some));
+    }
+    let lacking = candidates.fit_frames_from(&partial, 0);
+    assert!(lacking.iter().any(Option::is_none), "{lacking:?}");
+}

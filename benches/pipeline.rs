@@ -11,7 +11,8 @@
 //! how time and memory grow, stage by stage from the daemon's log (`MM_SCALE_FRAMES=100000`
 //! for one size; `MM_SCALE_EPOCHS=1000` adds the shared and 80 k rows at that many epochs;
 //! then archives of short distinct takes, `MM_SCALE_SHORT=5000000` for one size). After each
-//! cold start it restarts the settled daemon three ways (`pipeline/restart.rs`).
+//! cold start it restarts the settled daemon three ways (`pipeline/restart.rs`). Each archive of
+//! short takes is also started with the page cache dropped, where the bench may (root).
 
 use motionmap_client::Client;
 use motionmap_daemon::store::{FileRecord, FileState, IndexedTake, Store};
@@ -567,6 +568,14 @@ fn count_amc(dir: &Path) -> usize {
     n
 }
 
+/// Writes dirty pages out and drops the page cache; false where not allowed.
+fn drop_page_cache() -> bool {
+    let synced = std::process::Command::new("sync")
+        .status()
+        .is_ok_and(|s| s.success());
+    synced && std::fs::write("/proc/sys/vm/drop_caches", "3\n").is_ok()
+}
+
 /// Cold start of the real daemon on growing archives.
 async fn scaling() {
     println!(
@@ -613,6 +622,12 @@ async fn scaling() {
             motionmap_testkit::SHORT_TAKE_FRAMES
         );
         restarts += &cold_start_row(&label, &dir, files, &[], true).await;
+        // The same cold start with the takes out of the page cache (a daemon started after a
+        // reboot), where the kernel lets the bench drop it (root on Linux).
+        if drop_page_cache() {
+            let label = format!("{label}, page cache dropped");
+            cold_start_row(&label, &dir, files, &[], false).await;
+        }
     }
     println!("\n{}\n{restarts}", restart::HEADER);
 }

@@ -6,6 +6,7 @@
 mod cache;
 mod disk;
 mod indexer;
+mod prefetch;
 mod record;
 mod retrain;
 mod root;

@@ -6,6 +6,7 @@
 
 use super::disk::{Look, Prepared, same_stat, still_being_written};
 use super::indexer::{Indexer, Outcome};
+use super::prefetch;
 use super::record::NewContent;
 use crate::archive::shared::Event;
 use crate::archive::skeletons;
@@ -14,11 +15,22 @@ use crate::error::{Error, Result};
 use crate::store::{FileRecord, FileState};
 use motionmap_engine::take;
 use rayon::prelude::*;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::SystemTime;
 
 /// Takes committed together in one store transaction during a sync, and looked at
 /// together (in parallel) while the batch before them commits.
 const BATCH: usize = 64;
+
+/// Sets its flag when dropped: a sync's end, on every way out of it.
+struct SetOnDrop<'a>(&'a AtomicBool);
+
+impl Drop for SetOnDrop<'_> {
+    fn drop(&mut self) {
+        self.0.store(true, Ordering::Relaxed);
+    }
+}
 
 /// What looking at one take file decided.
 enum Decision {
@@ -77,16 +89,35 @@ impl Indexer {
         let mut out = Vec::with_capacity(rels.len());
         // Reading, hashing, parsing and the posture vectors of the next batch run on the
         // other threads while this one commits (a commit mostly waits for the disk).
+        // A large sync reads ahead of its parsers ([`prefetch`]) until it ends.
+        let progress = prefetch::Progress::default();
+        let finished = AtomicBool::new(false);
+        let paths: Vec<PathBuf> = if present.len() > BATCH {
+            present.iter().map(|r| self.shared.root.join(r)).collect()
+        } else {
+            Vec::new()
+        };
         std::thread::scope(|scope| -> Result<()> {
+            let _end = SetOnDrop(&finished);
+            if !paths.is_empty() {
+                let (progress, finished) = (&progress, &finished);
+                scope.spawn(move || {
+                    let paths: Vec<&Path> = paths.iter().map(PathBuf::as_path).collect();
+                    let stop = || finished.load(Ordering::Relaxed) || self.stopping();
+                    prefetch::run(&paths, progress, &stop);
+                });
+            }
             // Both ends live inside the scope: whichever side stops first drops its end and
             // the other is released (the scope joins the thread only after this closure).
             let (tx, rx) = std::sync::mpsc::sync_channel::<Vec<Look>>(1);
             let ahead = &present;
+            let progress = &progress;
             scope.spawn(move || {
-                for chunk in ahead.chunks(BATCH) {
+                for (k, chunk) in ahead.chunks(BATCH).enumerate() {
                     if self.stopping() {
                         return;
                     }
+                    progress.reached(k * BATCH);
                     let looks: Vec<Look> = chunk.par_iter().map(|rel| self.look(rel)).collect();
                     if tx.send(looks).is_err() {
                         return;

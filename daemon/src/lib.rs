@@ -6,6 +6,7 @@
 
 pub mod archive;
 pub mod auth;
+pub mod background;
 pub mod config;
 pub mod error;
 pub mod glob;

@@ -133,7 +133,10 @@ pub fn start(
     };
     let worker = std::thread::Builder::new()
         .name("motionmap-indexer".into())
-        .spawn(move || worker(archive, cfg, rx, rewatch))
+        .spawn(move || {
+            crate::background::lower_this_thread();
+            worker(archive, cfg, rx, rewatch)
+        })
         .expect("spawn the indexer thread");
     Ok(Watcher {
         tx,
@@ -242,6 +245,7 @@ impl Retries {
 fn train_first_map(archive: &Arc<Archive>) {
     let a = archive.clone();
     std::thread::spawn(move || {
+        crate::background::lower_this_thread();
         tracing::info!("training the first map");
         let result = a.retrain(&Retrain::default(), &mut |_| {});
         a.indexer().set_settled(true);

@@ -166,6 +166,7 @@ fn access(cfg: &Config) -> anyhow::Result<(Option<Arc<Access>>, Option<Tls>)> {
 }
 
 async fn run() -> anyhow::Result<()> {
+    motionmap_daemon::background::init().context("starting the background threads")?;
     let cfg = Config::load()?;
     let shutdown = shutdown_signal()?;
     init_logging(&cfg)?;

@@ -286,7 +286,7 @@ impl pb::motion_map_server::MotionMap for Service {
         }
         let (tx, rx) = tokio::sync::mpsc::channel(64);
         let a = self.archive.clone();
-        tokio::task::spawn_blocking(move || {
+        let retrain = move || {
             let _ = tx.blocking_send(Ok(pb::RetrainProgress {
                 stage: "started".into(),
                 ..Default::default()
@@ -301,7 +301,9 @@ impl pb::motion_map_server::MotionMap for Service {
                 }));
             });
             let _ = tx.blocking_send(result.map(|g| convert::trained(&g)).map_err(Status::from));
-        });
+        };
+        crate::background::spawn("motionmap-retrain", retrain)
+            .map_err(|e| Error::Internal(format!("starting the retrain: {e}")))?;
         Ok(Response::new(Box::pin(ReceiverStream::new(rx))))
     }
 

@@ -19,7 +19,6 @@ use crate::index::{self, FileId, Found, Plan, Query, Segment};
 use crate::mirror::{self, MirrorPlan};
 use crate::narrow::Narrow;
 use crate::rank::{self, Order, Parts, Scorer};
-use rayon::prelude::*;
 
 /// A key search planned on one generation: its keys' expansions (worked out once, so a
 /// server can weigh the search with [`Planned::work`] before running it) and postures.
@@ -214,7 +213,7 @@ impl Generation {
     /// [`Generation::with_parts`] to fill in for the kept ones. With one or two keys a score
     /// comes from the segment's ends ([`Scorer::score_found`]), so thousands of segments in
     /// as many takes cost no read of a take; with a middle key each segment's frames are read
-    /// from its take, on every core for a large answer (mostly cache misses).
+    /// from its take, a large answer in two halves at once ([`in_two`]; mostly cache misses).
     fn scored(&self, scorer: &Scorer, found: &[Found], mirrored: bool) -> Vec<Candidate> {
         let candidate = |found: &Found, score| Candidate {
             segment: found.segment,
@@ -235,15 +234,14 @@ impl Generation {
                 .map_or(f32::INFINITY, |t| scorer.score_with(t, s.start, s.end, fit));
             candidate(f, score)
         };
-        if found.len() < PARALLEL_SCORING {
+        let all = |part: &[Found], _: usize| {
             let mut fit = Vec::new();
-            return found.iter().map(|f| score(&mut fit, f)).collect();
+            part.iter().map(|f| score(&mut fit, f)).collect()
+        };
+        if found.len() < PARALLEL_SCORING {
+            return all(found, 0);
         }
-        found
-            .par_iter()
-            .with_min_len(PARALLEL_SCORING / 4)
-            .map_init(Vec::new, score)
-            .collect()
+        in_two(found, found.len() / 2, all)
     }
 
     /// Fills in the score parts of the kept candidates (each with the scorer of its keys).
@@ -293,11 +291,34 @@ fn comparator(order: Order) -> fn(&Candidate, &Candidate) -> std::cmp::Ordering 
     }
 }
 
+/// `f(part, offset)` over `items[..mid]` here and `items[mid..]` on a scoped thread at once,
+/// the results in order. A search splits its work this way rather than on the rayon pool,
+/// which runs the background work (a retrain may hold it for seconds) at a lower priority.
+fn in_two<I: Sync, T: Send>(
+    items: &[I],
+    mid: usize,
+    f: impl Fn(&[I], usize) -> Vec<T> + Sync,
+) -> Vec<T> {
+    let mid = mid.clamp(1, items.len().max(1));
+    let (left, right) = items.split_at(mid.min(items.len()));
+    std::thread::scope(|scope| {
+        let other = scope.spawn(|| f(right, mid));
+        let mut out = f(left, 0);
+        out.extend(
+            other
+                .join()
+                .unwrap_or_else(|e| std::panic::resume_unwind(e)),
+        );
+        out
+    })
+}
+
 /// Frames of the kept candidates from which their fits are measured in two halves at once
 /// ([`KeyCandidates::fit_frames`]): about a millisecond of reading and measuring.
 const PARALLEL_FIT_FRAMES: u64 = 4096;
 
-/// Segments from which an answer is scored on every core ([`Generation::scored`]).
+/// Segments from which an answer with a middle key is scored in two halves at once
+/// ([`Generation::scored`]).
 const PARALLEL_SCORING: usize = 4096;
 
 /// Keeps what the re-ranking needs: in rank order the best `pool` (at least `limit`) when
@@ -394,8 +415,7 @@ impl KeyCandidates {
 
     /// Every kept segment's fit on its frames, in units of d̃ (`None` where they are missing).
     /// Candidates of many frames (idle runs, long segments between keys) are read and measured
-    /// in two halves at once, one on a scoped thread of its own (not the rayon pool, which a
-    /// retrain or an indexing batch may hold for seconds).
+    /// in two halves at once ([`in_two`]).
     fn fit_frames(&self, vectors: &dyn StoredVectors) -> Vec<Option<Vec<f32>>> {
         self.fit_frames_from(vectors, PARALLEL_FIT_FRAMES)
     }
@@ -444,14 +464,7 @@ impl KeyCandidates {
         let found = if total < parallel || spans.len() < 2 {
             visit(&spans, 0)
         } else {
-            let mid = frames.partition_point(|&f| f < total / 2).max(1);
-            let (left, right) = spans.split_at(mid);
-            std::thread::scope(|scope| {
-                let other = scope.spawn(|| visit(right, mid));
-                let mut found = visit(left, 0);
-                found.extend(other.join().unwrap_or_default());
-                found
-            })
+            in_two(&spans, frames.partition_point(|&f| f < total / 2), visit)
         };
         let mut fits = vec![None; self.kept.len()];
         for (i, fit) in found {

@@ -468,15 +468,23 @@ async fn kill9_during_indexing_and_retrain_loses_and_doubles_nothing() {
     let db = dir.join("index.redb");
     let flags = ["--epochs", "200"];
 
-    // Killed in the middle of the first scan.
+    // Killed in the middle of the first scan: as soon as its first batch is committed (the
+    // scan of 174 takes commits a batch of 64 at a time and takes well under a second, so
+    // the status is polled without a pause).
     let daemon = Daemon::start(&archive, &db, &flags);
     let client = connect(&daemon).await;
-    daemon
-        .wait_status(&client, 120, "some takes indexed", |s| {
-            s.files_indexed >= 20
-        })
-        .await;
-    let partial = client.status().await.unwrap();
+    let started = Instant::now();
+    let partial = loop {
+        let s = client.status().await.unwrap();
+        if s.files_indexed >= 1 {
+            break s;
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(120),
+            "no take indexed: {s:?}"
+        );
+        tokio::time::sleep(Duration::from_millis(1)).await;
+    };
     daemon.kill9();
     assert!(
         partial.files_indexed < n,

@@ -558,26 +558,23 @@ pub fn run_found(index: &Index, plan: &Plan) -> Result<FoundResult, SearchError>
 
     // Step 5: of segments sharing (file, end) keep the largest start (the shortest); the
     // list sorted by (file, end) puts them side by side.
-    let mut found: Vec<Found> = Vec::with_capacity(list.len());
-    for f in list {
-        match found.last_mut() {
-            Some(last)
-                if last.segment.file == f.segment.file && last.segment.end == f.segment.end =>
-            {
-                if f.segment.start > last.segment.start {
-                    last.segment.start = f.segment.start;
-                    last.first = f.first;
-                }
-            }
-            _ => found.push(f),
+    let mut found = list;
+    found.dedup_by(|f, kept| {
+        let same = kept.segment.file == f.segment.file && kept.segment.end == f.segment.end;
+        if same && f.segment.start > kept.segment.start {
+            kept.segment.start = f.segment.start;
+            kept.first = f.first;
         }
-    }
+        same
+    });
     if let Some(max) = query.max_frames {
         found.retain(|f| f.segment.end - f.segment.start < max);
     }
     // For non-overlapping runs the (file, end) order already is the (file, start, end) order
-    // (ends are distinct and the end mapping is monotone), which this sort only verifies.
-    found.sort_unstable_by_key(|f| f.segment);
+    // (ends are distinct and the end mapping is monotone): sorted only if it is not.
+    if !found.is_sorted_by_key(|f| f.segment) {
+        found.sort_unstable_by_key(|f| f.segment);
+    }
     Ok(FoundResult {
         files: distinct_files(&found),
         found,

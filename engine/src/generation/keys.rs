@@ -69,6 +69,39 @@ struct Candidate {
     score: f32,
 }
 
+/// A segment with its first (model) score: what the first phase orders before it keeps the
+/// pool (a fifth of a [`Candidate`]'s size, for answers of hundreds of thousands).
+#[derive(Debug, Clone, Copy)]
+struct Scored {
+    segment: Segment,
+    score: f32,
+    mirrored: bool,
+}
+
+/// What an answer's order compares.
+trait Ranked {
+    fn score(&self) -> f32;
+    fn segment(&self) -> Segment;
+}
+
+impl Ranked for Scored {
+    fn score(&self) -> f32 {
+        self.score
+    }
+    fn segment(&self) -> Segment {
+        self.segment
+    }
+}
+
+impl Ranked for Candidate {
+    fn score(&self) -> f32 {
+        self.score
+    }
+    fn segment(&self) -> Segment {
+        self.segment
+    }
+}
+
 /// The kept segments' fits on their own frames ([`KeyCandidates::frame_fits`]); `None` when
 /// the ranking reads no frames.
 #[derive(Debug)]
@@ -189,11 +222,20 @@ impl Generation {
         };
         let plain = scorer(planned.query().keys());
         let twin = (!only.is_empty()).then(|| scorer(&twin_keys));
-        let mut kept = self.scored(&plain, &found, false);
+        let mut scored = self.scored(&plain, &found, false);
         if let Some(twin) = &twin {
-            kept.extend(self.scored(twin, &only, true));
+            scored.extend(self.scored(twin, &only, true));
         }
-        keep_best(&mut kept, ranking);
+        keep_best(&mut scored, ranking);
+        let mut kept: Vec<Candidate> = scored
+            .into_iter()
+            .map(|s| Candidate {
+                segment: s.segment,
+                mirrored: s.mirrored,
+                parts: Parts::default(),
+                score: s.score,
+            })
+            .collect();
         self.with_parts(&mut kept, &plain, twin.as_ref());
         Ok(KeyCandidates {
             generation: self.id(),
@@ -214,12 +256,11 @@ impl Generation {
     /// comes from the segment's ends ([`Scorer::score_found`]), so thousands of segments in
     /// as many takes cost no read of a take; with a middle key each segment's frames are read
     /// from its take, a large answer in two halves at once ([`in_two`]; mostly cache misses).
-    fn scored(&self, scorer: &Scorer, found: &[Found], mirrored: bool) -> Vec<Candidate> {
-        let candidate = |found: &Found, score| Candidate {
+    fn scored(&self, scorer: &Scorer, found: &[Found], mirrored: bool) -> Vec<Scored> {
+        let candidate = |found: &Found, score| Scored {
             segment: found.segment,
-            mirrored,
             score,
-            parts: Parts::default(),
+            mirrored,
         };
         if scorer.keys() <= 2 {
             return found
@@ -275,19 +316,19 @@ impl Generation {
 }
 
 /// Orders candidates by their (model) score, ties by segment, or by segment alone.
-fn order_by(kept: &mut [Candidate], order: Order) {
+fn order_by<T: Ranked>(kept: &mut [T], order: Order) {
     kept.sort_by(comparator(order));
 }
 
 /// The order of [`order_by`].
-fn comparator(order: Order) -> fn(&Candidate, &Candidate) -> std::cmp::Ordering {
+fn comparator<T: Ranked>(order: Order) -> fn(&T, &T) -> std::cmp::Ordering {
     match order {
         Order::Rank => |a, b| {
-            a.score
-                .total_cmp(&b.score)
-                .then_with(|| a.segment.cmp(&b.segment))
+            a.score()
+                .total_cmp(&b.score())
+                .then_with(|| a.segment().cmp(&b.segment()))
         },
-        Order::File => |a, b| a.segment.cmp(&b.segment),
+        Order::File => |a, b| a.segment().cmp(&b.segment()),
     }
 }
 
@@ -323,7 +364,7 @@ const PARALLEL_SCORING: usize = 4096;
 
 /// Keeps what the re-ranking needs: in rank order the best `pool` (at least `limit`) when
 /// it measures frames, else the best `limit`; in file order the first `limit`.
-fn keep_best(kept: &mut Vec<Candidate>, ranking: &Ranking) {
+fn keep_best(kept: &mut Vec<Scored>, ranking: &Ranking) {
     let keep = match (ranking.order, ranking.fit_on) {
         (Order::Rank, FitOn::Frames) => ranking.pool.max(ranking.limit),
         _ => ranking.limit,

@@ -567,21 +567,28 @@ async fn kill9_during_indexing_and_retrain_loses_and_doubles_nothing() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A daemon started on the two takes of `tests/fixtures/schema-v1` with the database of
+/// `tests/fixtures/FIXTURE` (an older schema); its folder, the daemon and a client.
+async fn on_old_db(fixture: &str) -> (std::path::PathBuf, Daemon, Client) {
+    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures");
+    let dir = temp_dir(fixture);
+    let archive = dir.join("archive");
+    std::fs::create_dir_all(&archive).unwrap();
+    for take in ["take_001.bvh", "take_002.bvh"] {
+        std::fs::copy(fixtures.join("schema-v1").join(take), archive.join(take)).unwrap();
+    }
+    let db = dir.join("motionmap.redb");
+    std::fs::copy(fixtures.join(fixture).join("motionmap.redb"), &db).unwrap();
+    let daemon = Daemon::start(&archive, &db, &[]);
+    let client = connect(&daemon).await;
+    (dir, daemon, client)
+}
+
 /// An index written by the previous schema (54-float vectors, `tests/fixtures/schema-v1`,
 /// made by motionmapd before the travel velocity) is kept aside and rebuilt from the archive.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_index_of_the_old_schema_is_kept_and_rebuilt_from_the_archive() {
-    let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/schema-v1");
-    let dir = temp_dir("schema-v1");
-    let archive = dir.join("archive");
-    std::fs::create_dir_all(&archive).unwrap();
-    for take in ["take_001.bvh", "take_002.bvh"] {
-        std::fs::copy(fixture.join(take), archive.join(take)).unwrap();
-    }
-    let db = dir.join("motionmap.redb");
-    std::fs::copy(fixture.join("motionmap.redb"), &db).unwrap();
-    let daemon = Daemon::start(&archive, &db, &[]);
-    let client = connect(&daemon).await;
+    let (dir, daemon, client) = on_old_db("schema-v1").await;
     let s = daemon
         .wait_status(&client, 60, "the rebuilt index", |s| {
             s.files_indexed == 2 && s.generation >= 1 && !s.training
@@ -617,17 +624,7 @@ async fn an_index_of_the_old_schema_is_kept_and_rebuilt_from_the_archive() {
 /// tags carried over as they were, back on their takes and searchable.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_index_of_schema_2_is_rebuilt_and_keeps_its_tags() {
-    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures");
-    let dir = temp_dir("schema-v2");
-    let archive = dir.join("archive");
-    std::fs::create_dir_all(&archive).unwrap();
-    for take in ["take_001.bvh", "take_002.bvh"] {
-        std::fs::copy(fixtures.join("schema-v1").join(take), archive.join(take)).unwrap();
-    }
-    let db = dir.join("motionmap.redb");
-    std::fs::copy(fixtures.join("schema-v2/motionmap.redb"), &db).unwrap();
-    let daemon = Daemon::start(&archive, &db, &[]);
-    let client = connect(&daemon).await;
+    let (dir, daemon, client) = on_old_db("schema-v2").await;
     daemon
         .wait_status(&client, 60, "the rebuilt index", |s| {
             s.files_indexed == 2 && s.generation >= 1 && !s.training

@@ -20,23 +20,26 @@ pub fn init() -> Result<(), rayon::ThreadPoolBuildError> {
         .build_global()
 }
 
-/// Runs `f` on a new thread named `name` at the background priority: a retrain asked for
-/// over gRPC, which would otherwise hold one of the threads that answer requests.
-pub fn spawn(name: &str, f: impl FnOnce() + Send + 'static) -> std::io::Result<()> {
+/// Runs `f` on a new thread named `name` at the background priority: the indexer, the first
+/// map's training, a retrain asked for over gRPC (which would otherwise hold one of the
+/// threads that answer requests).
+pub fn spawn<T: Send + 'static>(
+    name: &str,
+    f: impl FnOnce() -> T + Send + 'static,
+) -> std::io::Result<std::thread::JoinHandle<T>> {
     std::thread::Builder::new()
         .name(name.into())
         .spawn(move || {
             lower_this_thread();
             f()
         })
-        .map(drop)
 }
 
 /// Lowers the calling thread's priority to [`NICE`] for good (on Linux a nice value is per
 /// thread, and threads it starts inherit it); a refusal leaves it as it was. Only for a
 /// thread of the background work's own, never one of a pool that also answers requests.
 #[cfg(target_os = "linux")]
-pub fn lower_this_thread() {
+fn lower_this_thread() {
     // SAFETY: plain system calls on the calling thread's own id.
     unsafe {
         let tid = libc::gettid();
@@ -46,4 +49,4 @@ pub fn lower_this_thread() {
 
 /// No priorities off Linux.
 #[cfg(not(target_os = "linux"))]
-pub fn lower_this_thread() {}
+fn lower_this_thread() {}

@@ -131,13 +131,10 @@ pub fn start(
             rewatcher(debouncer, root)?
         }
     };
-    let worker = std::thread::Builder::new()
-        .name("motionmap-indexer".into())
-        .spawn(move || {
-            crate::background::lower_this_thread();
-            worker(archive, cfg, rx, rewatch)
-        })
-        .expect("spawn the indexer thread");
+    let worker = crate::background::spawn("motionmap-indexer", move || {
+        worker(archive, cfg, rx, rewatch)
+    })
+    .expect("spawn the indexer thread");
     Ok(Watcher {
         tx,
         worker: Some(worker),
@@ -244,8 +241,7 @@ impl Retries {
 /// (or failed).
 fn train_first_map(archive: &Arc<Archive>) {
     let a = archive.clone();
-    std::thread::spawn(move || {
-        crate::background::lower_this_thread();
+    crate::background::spawn("motionmap-first-map", move || {
         tracing::info!("training the first map");
         let result = a.retrain(&Retrain::default(), &mut |_| {});
         a.indexer().set_settled(true);
@@ -260,7 +256,8 @@ fn train_first_map(archive: &Arc<Archive>) {
             ),
             Err(e) => tracing::warn!("training the first map failed: {e}"),
         }
-    });
+    })
+    .expect("spawn the first map's thread");
 }
 
 /// Syncs the takes among `paths`, or reconciles everything when a folder moved.

@@ -303,6 +303,7 @@ impl pb::motion_map_server::MotionMap for Service {
             let _ = tx.blocking_send(result.map(|g| convert::trained(&g)).map_err(Status::from));
         };
         crate::background::spawn("motionmap-retrain", retrain)
+            .map(drop)
             .map_err(|e| Error::Internal(format!("starting the retrain: {e}")))?;
         Ok(Response::new(Box::pin(ReceiverStream::new(rx))))
     }

@@ -60,46 +60,21 @@ impl Planned {
     }
 }
 
-/// A segment kept for the re-ranking, with its model score's parts.
-#[derive(Debug, Clone, PartialEq)]
-struct Candidate {
-    segment: Segment,
-    mirrored: bool,
-    parts: Parts,
-    score: f32,
-}
-
-/// A segment with its first (model) score: what the first phase orders before it keeps the
-/// pool (a fifth of a [`Candidate`]'s size, for answers of hundreds of thousands).
-#[derive(Debug, Clone, Copy)]
+/// A segment with its score (first on the model, then on its frames): what an answer is
+/// ordered by. The first phase orders these alone (small, for answers of hundreds of
+/// thousands) before it keeps the pool.
+#[derive(Debug, Clone, Copy, PartialEq)]
 struct Scored {
     segment: Segment,
     score: f32,
     mirrored: bool,
 }
 
-/// What an answer's order compares.
-trait Ranked {
-    fn score(&self) -> f32;
-    fn segment(&self) -> Segment;
-}
-
-impl Ranked for Scored {
-    fn score(&self) -> f32 {
-        self.score
-    }
-    fn segment(&self) -> Segment {
-        self.segment
-    }
-}
-
-impl Ranked for Candidate {
-    fn score(&self) -> f32 {
-        self.score
-    }
-    fn segment(&self) -> Segment {
-        self.segment
-    }
+/// A segment kept for the re-ranking, with its score's parts.
+#[derive(Debug, Clone, PartialEq)]
+struct Candidate {
+    scored: Scored,
+    parts: Parts,
 }
 
 /// The kept segments' fits on their own frames ([`KeyCandidates::frame_fits`]); `None` when
@@ -229,11 +204,9 @@ impl Generation {
         keep_best(&mut scored, ranking);
         let mut kept: Vec<Candidate> = scored
             .into_iter()
-            .map(|s| Candidate {
-                segment: s.segment,
-                mirrored: s.mirrored,
+            .map(|scored| Candidate {
+                scored,
                 parts: Parts::default(),
-                score: s.score,
             })
             .collect();
         self.with_parts(&mut kept, &plain, twin.as_ref());
@@ -288,11 +261,12 @@ impl Generation {
     /// Fills in the score parts of the kept candidates (each with the scorer of its keys).
     fn with_parts(&self, kept: &mut [Candidate], plain: &Scorer, twin: Option<&Scorer>) {
         for c in kept {
+            let (c, parts) = (c.scored, &mut c.parts);
             let scorer = match (c.mirrored, twin) {
                 (true, Some(t)) => t,
                 _ => plain,
             };
-            c.parts = self
+            *parts = self
                 .track(c.segment.file)
                 .and_then(|t| scorer.parts(t, c.segment.start, c.segment.end))
                 .unwrap_or_default();
@@ -316,19 +290,20 @@ impl Generation {
 }
 
 /// Orders candidates by their (model) score, ties by segment, or by segment alone.
-fn order_by<T: Ranked>(kept: &mut [T], order: Order) {
-    kept.sort_by(comparator(order));
+fn order_by(kept: &mut [Candidate], order: Order) {
+    let cmp = comparator(order);
+    kept.sort_by(|a, b| cmp(&a.scored, &b.scored));
 }
 
 /// The order of [`order_by`].
-fn comparator<T: Ranked>(order: Order) -> fn(&T, &T) -> std::cmp::Ordering {
+fn comparator(order: Order) -> fn(&Scored, &Scored) -> std::cmp::Ordering {
     match order {
         Order::Rank => |a, b| {
-            a.score()
-                .total_cmp(&b.score())
-                .then_with(|| a.segment().cmp(&b.segment()))
+            a.score
+                .total_cmp(&b.score)
+                .then_with(|| a.segment.cmp(&b.segment))
         },
-        Order::File => |a, b| a.segment().cmp(&b.segment()),
+        Order::File => |a, b| a.segment.cmp(&b.segment),
     }
 }
 
@@ -376,7 +351,7 @@ fn keep_best(kept: &mut Vec<Scored>, ranking: &Ranking) {
         kept.select_nth_unstable_by(keep - 1, cmp);
     }
     kept.truncate(keep);
-    order_by(kept, ranking.order);
+    kept.sort_by(comparator(ranking.order));
 }
 
 impl KeyCandidates {
@@ -421,11 +396,11 @@ impl KeyCandidates {
                 match fit {
                     Some(fit) => {
                         c.parts.fit = fit;
-                        c.score = rank::total(&c.parts.fit, c.parts.detour, weight);
+                        c.scored.score = rank::total(&c.parts.fit, c.parts.detour, weight);
                     }
                     None => {
                         c.parts.fit.clear();
-                        c.score = f32::INFINITY;
+                        c.scored.score = f32::INFINITY;
                     }
                 }
             }
@@ -436,11 +411,11 @@ impl KeyCandidates {
             .kept
             .into_iter()
             .map(|c| Hit {
-                file: c.segment.file,
-                start: c.segment.start,
-                end: c.segment.end,
-                score: c.score,
-                mirrored: c.mirrored,
+                file: c.scored.segment.file,
+                start: c.scored.segment.start,
+                end: c.scored.segment.end,
+                score: c.scored.score,
+                mirrored: c.scored.mirrored,
                 fit: c.parts.fit,
                 detour: c.parts.detour,
             })
@@ -468,17 +443,9 @@ impl KeyCandidates {
         parallel: u64,
     ) -> Vec<Option<Vec<f32>>> {
         let mut order: Vec<usize> = (0..self.kept.len()).collect();
-        order.sort_unstable_by_key(|&i| self.kept[i].segment);
-        let spans: Vec<Span> = order
-            .iter()
-            .map(|&i| {
-                let s = self.kept[i].segment;
-                Span {
-                    file: s.file,
-                    start: s.start,
-                    end: s.end,
-                }
-            })
+        order.sort_unstable_by_key(|&i| self.kept[i].scored.segment);
+        let spans: Vec<Span> = (order.iter())
+            .map(|&i| self.kept[i].scored.segment.into())
             .collect();
         let (dim, unit) = (self.dim, self.unit);
         let plain: Vec<&[f32]> = self.postures.iter().map(Vec::as_slice).collect();
@@ -488,7 +455,11 @@ impl KeyCandidates {
             let mut out = Vec::with_capacity(spans.len());
             vectors.visit_spans(spans, dim, &mut |j, frames| {
                 let i = order[from + j];
-                let keys = if self.kept[i].mirrored { &twin } else { &plain };
+                let keys = if self.kept[i].scored.mirrored {
+                    &twin
+                } else {
+                    &plain
+                };
                 let fit = fit::frame_fit(keys, frames, dim);
                 out.push((i, fit.into_iter().map(|d| d / unit).collect::<Vec<f32>>()));
             });

@@ -131,8 +131,15 @@ impl LikeCandidates {
         // Each candidate's frames and the clip's, by take (the clip last, as `usize::MAX`).
         let clip = self.clip;
         let mut spans: Vec<(Span, usize)> = (self.found.best.iter().enumerate())
-            .map(|(i, c)| (span(c.segment.file, c.segment.start, c.segment.end), i))
-            .chain([(span(clip.file, clip.start, clip.end), usize::MAX)])
+            .map(|(i, c)| (Span::from(c.segment), i))
+            .chain([(
+                Span {
+                    file: clip.file,
+                    start: clip.start,
+                    end: clip.end,
+                },
+                usize::MAX,
+            )])
             .collect();
         spans.sort_unstable();
         let list: Vec<Span> = spans.iter().map(|&(s, _)| s).collect();
@@ -158,9 +165,4 @@ impl LikeCandidates {
             expanded: std::mem::take(&mut found.expanded),
         })
     }
-}
-
-/// Frames `start..=end` of take `file`.
-fn span(file: FileId, start: u32, end: u32) -> Span {
-    Span { file, start, end }
 }

@@ -102,6 +102,16 @@ pub struct Span {
     pub end: u32,
 }
 
+impl From<index::Segment> for Span {
+    fn from(s: index::Segment) -> Span {
+        Span {
+            file: s.file,
+            start: s.start,
+            end: s.end,
+        }
+    }
+}
+
 impl Span {
     /// The span's frames of a take's frame-major `vectors`, if they are all there.
     pub fn slice<T>(self, vectors: &[T], dim: usize) -> Option<&[T]> {

@@ -420,6 +420,7 @@ async fn run<T: Send + 'static>(
     f: impl FnOnce(&Archive) -> Result<T, Error> + Send + 'static,
 ) -> Result<T, ApiError> {
     let a = archive.clone();
+    crate::background::foreground();
     Ok(off_thread(move || f(&a)).await?)
 }
 

@@ -1,6 +1,7 @@
 //! The store's posture vectors as the engine reads them ([`StoredTakes`]): streamed one take
 //! at a time, for training and mapping (the write side) and for re-ranking (the read side).
 
+use crate::background::Pacer;
 use crate::error::Result;
 use crate::store::{Store, StoreError};
 use motionmap_engine::generation::{Span, StoredVectors};
@@ -14,6 +15,8 @@ pub struct StoredTakes<'a> {
     store: &'a Store,
     ids: Vec<FileId>,
     error: Mutex<Option<StoreError>>,
+    /// Paces a [`TakeSource`] visit take by take (background work only, never a query).
+    pacer: Option<Mutex<Pacer>>,
 }
 
 impl<'a> StoredTakes<'a> {
@@ -24,6 +27,16 @@ impl<'a> StoredTakes<'a> {
             store,
             ids,
             error: Mutex::new(None),
+            pacer: None,
+        }
+    }
+
+    /// The same takes, visited as background work: a [`TakeSource`] visit rests between
+    /// takes while requests are being answered ([`Pacer`]).
+    pub fn paced(self) -> Self {
+        StoredTakes {
+            pacer: Some(Mutex::new(Pacer::new())),
+            ..self
         }
     }
 
@@ -44,7 +57,13 @@ impl<'a> StoredTakes<'a> {
 
 impl TakeSource for StoredTakes<'_> {
     fn visit_while(&self, f: &mut dyn FnMut(u32, &[f32]) -> bool) {
-        self.visit_ids(&self.ids, f);
+        match &self.pacer {
+            None => self.visit_ids(&self.ids, f),
+            Some(pacer) => self.visit_ids(&self.ids, &mut |id, v| {
+                pacer.lock().unwrap_or_else(|e| e.into_inner()).step();
+                f(id, v)
+            }),
+        }
     }
 }
 

@@ -81,6 +81,7 @@ impl Service {
         f: impl FnOnce(&Archive) -> Result<T, Error> + Send + 'static,
     ) -> Result<T, Status> {
         let a = self.archive.clone();
+        crate::background::foreground();
         Ok(off_thread(move || f(&a)).await?)
     }
 }

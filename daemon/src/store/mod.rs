@@ -65,7 +65,7 @@ const RUNS: TableDefinition<(u64, u32, u32), &[u8]> = TableDefinition::new("runs
 const FACTS: TableDefinition<u32, &[u8]> = TableDefinition::new("facts");
 
 /// Store failures. Messages name the table and key that was wrong.
-#[derive(Debug, thiserror::Error)]
+#[derive(Debug, Clone, thiserror::Error)]
 pub enum StoreError {
     #[error("index database: {0}")]
     Db(String),
@@ -207,6 +207,8 @@ pub struct Store {
     /// Held from before a write that may change tags until its changes are in `book`, so
     /// the mirror takes them in commit order.
     tag_turn: Mutex<()>,
+    /// Tag writes waiting for their turn, written together ([`library::TagQueue`]).
+    tag_queue: library::TagQueue,
     /// A write that may have changed tags failed (it may have been kept): reload `book`.
     tags_dirty: AtomicBool,
     /// The database file (`None` in memory).
@@ -329,6 +331,7 @@ impl Store {
             handle,
             book: RwLock::new(book),
             tag_turn: Mutex::new(()),
+            tag_queue: library::TagQueue::default(),
             tags_dirty: AtomicBool::new(false),
             path: None,
         })

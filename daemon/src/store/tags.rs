@@ -18,6 +18,7 @@
 //! The store mirrors the tags in memory ([`TagBook`]) after every commit that changes them.
 
 use super::codec::{decode_file, read_u64};
+use super::vectors::SpanReader;
 use super::{FILES, FileState, META, PATHS, Result, StoreError, VECTORS};
 use crate::store::FileRecord;
 use motionmap_engine::{pose, take};
@@ -155,14 +156,18 @@ impl TagBook {
 /// bits, FNV-1a), or `None` when the take has fewer frames.
 pub fn fingerprint(vectors: &[f32], start: u32, end: u32) -> Option<u64> {
     let (from, to) = (start as usize * pose::DIM, (end as usize + 1) * pose::DIM);
-    let frames = vectors.get(from..to)?;
+    vectors.get(from..to).map(fingerprint_of)
+}
+
+/// The [`fingerprint`] of `frames`, the vectors of a range's frames and nothing else.
+fn fingerprint_of(frames: &[f32]) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for x in frames {
         for b in x.to_bits().to_le_bytes() {
             h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
         }
     }
-    Some(h)
+    h
 }
 
 fn corrupt(id: u64, what: &'static str) -> StoreError {
@@ -270,6 +275,11 @@ fn on_take(tag: &Tag, record: &FileRecord, vectors: &[f32]) -> Tag {
         Some((s, e)) => fingerprint(vectors, s, e) != Some(tag.fingerprint),
         None => false,
     };
+    moved_to(tag, record, stale)
+}
+
+/// `tag` on the take `record`, `stale` or not.
+fn moved_to(tag: &Tag, record: &FileRecord, stale: bool) -> Tag {
     Tag {
         path: record.path.clone(),
         hash: record.hash,
@@ -349,17 +359,21 @@ fn decode_file_at(txn: &WriteTransaction, id: u32) -> Result<Option<FileRecord>>
     }
 }
 
-/// The record and the posture vectors of the take at `path`, if the index has it.
-fn take_at(txn: &WriteTransaction, path: &str) -> Result<Option<(FileRecord, Vec<f32>)>> {
-    let Some(id) = file_id_of(txn, path)? else {
-        return Ok(None);
-    };
-    let Some(record) = decode_file_at(txn, id)? else {
-        return Ok(None);
-    };
-    let mut vectors = Vec::new();
-    super::vectors::read_all(&txn.open_table(VECTORS)?, id, &mut vectors)?;
-    Ok(Some((record, vectors)))
+/// The record of the take at `path`, if the index has it.
+fn take_at(txn: &WriteTransaction, path: &str) -> Result<Option<FileRecord>> {
+    match file_id_of(txn, path)? {
+        Some(id) => decode_file_at(txn, id),
+        None => Ok(None),
+    }
+}
+
+/// The [`fingerprint`] of frames `range` of take `id`, reading only the chunks that hold
+/// them; `None` when the take has fewer frames.
+fn range_fingerprint(txn: &WriteTransaction, id: u32, range: (u32, u32)) -> Result<Option<u64>> {
+    let table = txn.open_table(VECTORS)?;
+    let mut frames = Vec::new();
+    let whole = SpanReader::new(&table).read(id, range, pose::DIM, &mut frames)?;
+    Ok(whole.then(|| fingerprint_of(&frames)))
 }
 
 /// Puts a new tag on the take at `new.path`; `None` when the index has no such take, or
@@ -369,11 +383,11 @@ pub(super) fn add(
     new: &NewTag,
     out: &mut Vec<TagChange>,
 ) -> Result<Option<Tag>> {
-    let Some((record, vectors)) = take_at(txn, new.path)? else {
+    let Some(record) = take_at(txn, new.path)? else {
         return Ok(None);
     };
     let fingerprint = match new.range {
-        Some((s, e)) => match fingerprint(&vectors, s, e) {
+        Some(range) => match range_fingerprint(txn, record.id, range)? {
             Some(f) => f,
             None => return Ok(None),
         },
@@ -445,8 +459,12 @@ pub(super) fn import(
                 None => None,
             },
         };
-        if let Some((record, vectors)) = home.filter(|(r, _)| r.state == FileState::Indexed) {
-            tag = on_take(&tag, &record, &vectors);
+        if let Some(record) = home.filter(|r| r.state == FileState::Indexed) {
+            let stale = match tag.range {
+                Some(range) => range_fingerprint(txn, record.id, range)? != Some(tag.fingerprint),
+                None => false,
+            };
+            tag = moved_to(&tag, &record, stale);
         }
         put(txn, None, &tag, out)?;
         have.push(tag.clone());

@@ -12,8 +12,8 @@ use redb::{AccessGuard, ReadableTable, TableDefinition, WriteTransaction};
 pub(super) const VECTORS: TableDefinition<(u32, u32), &[u8]> =
     TableDefinition::new("vector_chunks");
 
-/// Bytes a chunk holds (the last one of a take fewer): 20 frames of the posture vector, which
-/// with its key fills one 4 KiB page of the database.
+/// Bytes a chunk holds (the last one of a take fewer): 84 frames of the posture vector, which
+/// with its key fills one 16 KiB page of the database.
 pub(super) const CHUNK_BYTES: usize = 84 * DIM * 4;
 
 /// Stores `vectors` as take `id`'s (its old chunks must be gone: [`remove`]).

@@ -8,6 +8,7 @@ use super::indexer::Indexer;
 use crate::archive::shared::Event;
 use crate::archive::status::Progress;
 use crate::archive::stored::StoredTakes;
+use crate::background;
 use crate::error::{Error, Result};
 use crate::request::Retrain;
 use crate::store::NewGeneration;
@@ -114,7 +115,7 @@ impl Indexer {
         // Copies add no samples: the search and the selection see each content once.
         let frames = takes.frames;
         let target = target.unwrap_or_else(|| samples::default_target(frames));
-        let stored = StoredTakes::new(&self.shared.store, takes.firsts);
+        let stored = StoredTakes::new(&self.shared.store, takes.firsts).paced();
         let set = build::select_samples(pose::DIM, frames, &stored, target);
         stored.check()?;
         Ok((current, Some(set)))
@@ -135,7 +136,9 @@ impl Indexer {
             ..TrainSpec::default()
         };
         let mut last = Instant::now();
+        let mut pacer = background::Pacer::new();
         build::train(set, &spec, &mut |epoch, epochs| {
+            pacer.step();
             if last.elapsed().as_millis() >= 100 || epoch == epochs {
                 last = Instant::now();
                 let stage = "training";
@@ -185,7 +188,7 @@ impl Indexer {
         // In key order, so that the store's pages are read in order (ids are its keys).
         let mut firsts = takes.firsts.clone();
         firsts.sort_unstable();
-        let stored = StoredTakes::new(&self.shared.store, firsts);
+        let stored = StoredTakes::new(&self.shared.store, firsts).paced();
         let nodes = build::map_takes(map, &stored);
         stored.check()?;
         let all = takes

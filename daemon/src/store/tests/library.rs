@@ -215,3 +215,65 @@ fn a_backup_while_writing_restores_to_what_it_copied() {
     drop(held);
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+#[test]
+fn tags_written_at_once_are_each_answered_and_kept_once() {
+    let d = dir("at-once");
+    let path = d.join("db.redb");
+    let (threads, each) = (12usize, 15usize);
+    let long = frames(0.5, 200);
+    {
+        let store = Store::open(&path).unwrap();
+        index(&store, &record(1, "long.bvh", 9, 200), &long);
+        std::thread::scope(|s| {
+            for t in 0..threads {
+                let (store, long) = (&store, &long);
+                s.spawn(move || {
+                    for i in 0..each {
+                        let name = format!("t{t}-{i}");
+                        match i % 3 {
+                            // A range across the first chunk's end (84 frames).
+                            0 => {
+                                let got = tag(store, "long.bvh", Some((80, 90)), &name).unwrap();
+                                assert_eq!(got.names, std::slice::from_ref(&name));
+                                assert_eq!(
+                                    Some(got.fingerprint),
+                                    crate::store::tags::fingerprint(long, 80, 90)
+                                );
+                            }
+                            1 => assert!(tag(store, "gone.bvh", None, &name).is_none()),
+                            _ => {
+                                let got = tag(store, "long.bvh", None, &name).unwrap();
+                                let removed = store.remove_tag(got.id).unwrap().unwrap();
+                                assert_eq!(removed.id, got.id);
+                                assert!(store.remove_tag(got.id).unwrap().is_none());
+                            }
+                        }
+                    }
+                });
+            }
+        });
+        let kept = tags(&store);
+        assert_eq!(
+            kept.len(),
+            threads * each / 3,
+            "one range tag per thread and third"
+        );
+        let ids: std::collections::BTreeSet<u64> = kept.iter().map(|t| t.id).collect();
+        assert_eq!(ids.len(), kept.len(), "ids are distinct");
+    }
+    // What was answered is what the file holds.
+    let again = Store::open(&path).unwrap();
+    let mut names: Vec<String> = tags(&again).into_iter().flat_map(|t| t.names).collect();
+    names.sort();
+    let mut want: Vec<String> = (0..threads)
+        .flat_map(|t| {
+            (0..each)
+                .filter(|i| i % 3 == 0)
+                .map(move |i| format!("t{t}-{i}"))
+        })
+        .collect();
+    want.sort();
+    assert_eq!(names, want);
+    let _ = std::fs::remove_dir_all(&d);
+}

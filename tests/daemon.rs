@@ -624,14 +624,30 @@ async fn an_index_of_the_old_schema_is_kept_and_rebuilt_from_the_archive() {
 /// tags carried over as they were, back on their takes and searchable.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_index_of_schema_2_is_rebuilt_and_keeps_its_tags() {
-    let (dir, daemon, client) = on_old_db("schema-v2").await;
+    rebuilt_with_its_tags(2, (1_797_887_397_033, 1_797_887_397_039)).await;
+}
+
+/// The same for a database of schema 3 (`tests/fixtures/schema-v3`: chunks of 84 frames,
+/// made by motionmapd before the chunks were sized to a 16 KiB page), with the same tags.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_index_of_schema_3_is_rebuilt_and_keeps_its_tags() {
+    rebuilt_with_its_tags(3, (1_797_898_993_069, 1_797_898_993_077)).await;
+}
+
+/// Starts on the fixture db of schema `version` (`tests/fixtures/schema-vN`, whose two tags
+/// were made at `created` ms) and checks it is kept aside, rebuilt, and keeps its tags.
+async fn rebuilt_with_its_tags(version: u32, (one, two): (i64, i64)) {
+    let (dir, daemon, client) = on_old_db(&format!("schema-v{version}")).await;
     daemon
         .wait_status(&client, 60, "the rebuilt index", |s| {
             s.files_indexed == 2 && s.generation >= 1 && !s.training
         })
         .await;
     assert!(daemon.log_text().contains("written by an older motionmapd"));
-    assert!(dir.join("motionmap.redb.schema-2.bak").is_file());
+    assert!(
+        dir.join(format!("motionmap.redb.schema-{version}.bak"))
+            .is_file()
+    );
     let tags = client.list_tags("", &[], false).await.unwrap();
     let got: Vec<_> = tags
         .iter()
@@ -650,7 +666,6 @@ async fn an_index_of_schema_2_is_rebuilt_and_keeps_its_tags() {
             )
         })
         .collect();
-    let (one, two) = (1_797_887_397_033, 1_797_887_397_039);
     assert_eq!(
         got,
         vec![

@@ -45,7 +45,9 @@ pub use tags::{NewTag, Tag, TagBook};
 /// cannot be read as they are; the index is rebuilt from the archive instead
 /// ([`Store::open_or_rebuild`]). Version 3: a take's vectors are kept in chunks
 /// ([`vectors`]) where version 2 kept them in one value; its tags are carried over.
-pub const SCHEMA_VERSION: u64 = 3;
+/// Version 4: chunks of 71 frames, one 16 KiB leaf each, where version 3's 84 frames took
+/// a 32 KiB leaf (a third of the file was padding).
+pub const SCHEMA_VERSION: u64 = 4;
 
 /// redb's page cache (its default is 1 GiB, most of a large archive's resident memory; the
 /// operating system caches the file as well, and scans stream through it).

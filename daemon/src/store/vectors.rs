@@ -1,5 +1,5 @@
 //! The posture vectors table: each take's frame-major `f32` vectors cut into chunks of
-//! [`CHUNK_BYTES`], keyed by (take, chunk), so that a query re-ranking a hundred segments
+//! [`CHUNK_BYTES`] (one 16 KiB leaf each), keyed by (take, chunk), so that a query re-ranking a hundred segments
 //! reads their frames (a page each for most) and not their whole takes.
 
 use super::Result;
@@ -12,9 +12,18 @@ use redb::{AccessGuard, ReadableTable, TableDefinition, WriteTransaction};
 pub(super) const VECTORS: TableDefinition<(u32, u32), &[u8]> =
     TableDefinition::new("vector_chunks");
 
-/// Bytes a chunk holds (the last one of a take fewer): 84 frames of the posture vector, which
-/// with its key fills one 16 KiB page of the database.
-pub(super) const CHUNK_BYTES: usize = 84 * DIM * 4;
+/// Bytes a chunk holds (the last one of a take fewer): as many whole frames of the posture
+/// vector as fit, with the leaf's header and the key, in [`LEAF_BYTES`] (71 frames of 57
+/// floats). redb gives a value of more than a page a leaf of its own, of a power-of-two
+/// number of 4 KiB pages: a chunk one byte over 16 KiB would take 32 KiB of the file, and be
+/// read whole.
+pub(super) const CHUNK_BYTES: usize = (LEAF_BYTES - LEAF_OVERHEAD) / (DIM * 4) * (DIM * 4);
+
+/// The leaf a full chunk fills: four 4 KiB pages.
+const LEAF_BYTES: usize = 16 << 10;
+/// What a leaf holds besides one chunk's bytes (its header, the value's end offset, the
+/// 8-byte key), with room to spare.
+const LEAF_OVERHEAD: usize = 64;
 
 /// Stores `vectors` as take `id`'s (its old chunks must be gone: [`remove`]).
 pub(super) fn insert(txn: &WriteTransaction, id: u32, vectors: &[f32]) -> Result<()> {
@@ -101,5 +110,20 @@ impl<'t, T: ReadableTable<(u32, u32), &'static [u8]>> SpanReader<'t, T> {
             decode_f32s_into(&bytes[lo..hi], out);
         }
         Ok(out.len() * 4 == to - from)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_chunk_is_whole_frames_and_fits_a_16_kib_leaf() {
+        assert_eq!(CHUNK_BYTES % (DIM * 4), 0);
+        assert!(CHUNK_BYTES + LEAF_OVERHEAD <= LEAF_BYTES);
+        assert!(
+            CHUNK_BYTES + DIM * 4 + LEAF_OVERHEAD > LEAF_BYTES,
+            "no frame more fits"
+        );
     }
 }

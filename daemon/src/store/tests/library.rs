@@ -232,13 +232,13 @@ fn tags_written_at_once_are_each_answered_and_kept_once() {
                     for i in 0..each {
                         let name = format!("t{t}-{i}");
                         match i % 3 {
-                            // A range across the first chunk's end (84 frames).
+                            // A range across the first chunk's end (71 frames).
                             0 => {
-                                let got = tag(store, "long.bvh", Some((80, 90)), &name).unwrap();
+                                let got = tag(store, "long.bvh", Some((65, 80)), &name).unwrap();
                                 assert_eq!(got.names, std::slice::from_ref(&name));
                                 assert_eq!(
                                     Some(got.fingerprint),
-                                    crate::store::tags::fingerprint(long, 80, 90)
+                                    crate::store::tags::fingerprint(long, 65, 80)
                                 );
                             }
                             1 => assert!(tag(store, "gone.bvh", None, &name).is_none()),

@@ -25,6 +25,11 @@ const LEAF_BYTES: usize = 16 << 10;
 /// 8-byte key), with room to spare.
 const LEAF_OVERHEAD: usize = 64;
 
+// A chunk is whole frames, fits its leaf, and no further frame would.
+const _: () = assert!(CHUNK_BYTES.is_multiple_of(DIM * 4));
+const _: () = assert!(CHUNK_BYTES + LEAF_OVERHEAD <= LEAF_BYTES);
+const _: () = assert!(CHUNK_BYTES + DIM * 4 + LEAF_OVERHEAD > LEAF_BYTES);
+
 /// Stores `vectors` as take `id`'s (its old chunks must be gone: [`remove`]).
 pub(super) fn insert(txn: &WriteTransaction, id: u32, vectors: &[f32]) -> Result<()> {
     let mut table = txn.open_table(VECTORS)?;
@@ -110,20 +115,5 @@ impl<'t, T: ReadableTable<(u32, u32), &'static [u8]>> SpanReader<'t, T> {
             decode_f32s_into(&bytes[lo..hi], out);
         }
         Ok(out.len() * 4 == to - from)
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn a_chunk_is_whole_frames_and_fits_a_16_kib_leaf() {
-        assert_eq!(CHUNK_BYTES % (DIM * 4), 0);
-        assert!(CHUNK_BYTES + LEAF_OVERHEAD <= LEAF_BYTES);
-        assert!(
-            CHUNK_BYTES + DIM * 4 + LEAF_OVERHEAD > LEAF_BYTES,
-            "no frame more fits"
-        );
     }
 }

@@ -10,6 +10,8 @@
 //! cap, and then the whole process is stopped until the cap's period ends, searches with it.
 //! So while requests are being answered ([`foreground`]), a background loop rests as long
 //! as it worked ([`Pacer`]): it takes about half the time it would, and leaves the rest.
+//! A retrain's sample selection and training are paced; work done under the writer lock
+//! (the new map's nodes), which landing takes wait for, is not.
 
 use std::sync::OnceLock;
 use std::sync::atomic::{AtomicU64, Ordering};

@@ -188,7 +188,8 @@ impl Indexer {
         // In key order, so that the store's pages are read in order (ids are its keys).
         let mut firsts = takes.firsts.clone();
         firsts.sort_unstable();
-        let stored = StoredTakes::new(&self.shared.store, firsts).paced();
+        // Not paced: this runs under the writer lock, which a landing take waits for.
+        let stored = StoredTakes::new(&self.shared.store, firsts);
         let nodes = build::map_takes(map, &stored);
         stored.check()?;
         let all = takes

@@ -1,6 +1,7 @@
 //! The team's library as the archive serves it ([`Library`]): listing tags, putting them on
-//! takes and removing them (each argument validated in [`crate::request`], each change in
-//! a store transaction of its own and logged with its author), export and import, and the
+//! takes and removing them (each argument validated in [`crate::request`], each change
+//! committed durably before it is answered, with the changes waiting beside it, and logged
+//! with its author), export and import, and the
 //! backup of the whole database. Which segments a tag covers, for searches, is
 //! `read::tagged`.
 

@@ -1,9 +1,8 @@
 //! The team's library as the archive serves it ([`Library`]): listing tags, putting them on
 //! takes and removing them (each argument validated in [`crate::request`], each change
 //! committed durably before it is answered, with the changes waiting beside it, and logged
-//! with its author), export and import, and the
-//! backup of the whole database. Which segments a tag covers, for searches, is
-//! `read::tagged`.
+//! with its author), export and import, and the backup of the whole database. Which
+//! segments a tag covers, for searches, is `read::tagged`.
 
 use super::shared::Shared;
 use crate::error::{Error, Result};
@@ -73,12 +72,12 @@ impl Library {
                 }
             }
         }
-        let tag = self.shared.store.add_tag(&store::NewTag {
-            path: &new.file,
+        let tag = self.shared.store.add_tag(store::NewTag {
+            path: new.file.clone(),
             range: new.range,
-            names: &new.names,
-            note: &new.note,
-            author,
+            names: new.names.clone(),
+            note: new.note.clone(),
+            author: author.to_string(),
             created_ms: now_ms(),
         })?;
         // Checked above: the take changed in between.

@@ -13,51 +13,17 @@ use std::collections::HashMap;
 use std::sync::atomic::Ordering;
 use std::sync::{Condvar, Mutex, MutexGuard, RwLockReadGuard};
 
-/// A tag write waiting in the [`TagQueue`], owned so that another caller's turn can run it.
+/// A tag write waiting in the [`TagQueue`] (owned: another caller's turn may write it).
 enum Pending {
-    Add(OwnedNewTag),
+    Add(NewTag),
     Remove(u64),
-}
-
-/// [`NewTag`] with its strings owned.
-struct OwnedNewTag {
-    path: String,
-    range: Option<(u32, u32)>,
-    names: Vec<String>,
-    note: String,
-    author: String,
-    created_ms: i64,
-}
-
-impl OwnedNewTag {
-    fn of(new: &NewTag) -> OwnedNewTag {
-        OwnedNewTag {
-            path: new.path.to_string(),
-            range: new.range,
-            names: new.names.to_vec(),
-            note: new.note.to_string(),
-            author: new.author.to_string(),
-            created_ms: new.created_ms,
-        }
-    }
-
-    fn borrowed(&self) -> NewTag<'_> {
-        NewTag {
-            path: &self.path,
-            range: self.range,
-            names: &self.names,
-            note: &self.note,
-            author: &self.author,
-            created_ms: self.created_ms,
-        }
-    }
 }
 
 impl Pending {
     /// Runs the write in `txn`: the tag put or removed (`None`: no such take, frames or tag).
     fn run(&self, txn: &WriteTransaction, out: &mut Vec<TagChange>) -> Result<Option<Tag>> {
         match self {
-            Pending::Add(new) => tags::add(txn, &new.borrowed(), out),
+            Pending::Add(new) => tags::add(txn, new, out),
             Pending::Remove(id) => tags::remove(txn, *id, out),
         }
     }
@@ -150,8 +116,8 @@ impl Store {
 
     /// Puts a tag on the take at `new.path`, durably before it returns; `None` when the index
     /// has no such take (or, for a range, not those frames).
-    pub fn add_tag(&self, new: &NewTag) -> Result<Option<Tag>> {
-        self.tag_write(Pending::Add(OwnedNewTag::of(new)))
+    pub fn add_tag(&self, new: NewTag) -> Result<Option<Tag>> {
+        self.tag_write(Pending::Add(new))
     }
 
     /// Removes tag `id`, durably before it returns; `None` when there is none.

@@ -23,11 +23,9 @@ mod copy;
 mod handle;
 mod library;
 pub mod tags;
-pub(super) mod vectors;
-
-use vectors::VECTORS;
 #[cfg(test)]
 mod tests;
+pub(super) mod vectors;
 
 use codec::{
     decode_file, decode_generation, decode_sample, decode_track, decode_u32s, encode_file,
@@ -39,6 +37,7 @@ pub use handle::{FAIL_WRITES_ENV, pid_file};
 pub use motionmap_engine::facts::Track;
 use tags::TagChange;
 pub use tags::{NewTag, Tag, TagBook};
+use vectors::VECTORS;
 
 /// The on-disk format version this build reads and writes. Version 2: posture vectors grew
 /// from 54 to 57 floats (the travel velocity), so version 1's vectors, samples and maps

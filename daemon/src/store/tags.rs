@@ -73,14 +73,15 @@ impl Tag {
     }
 }
 
-/// A tag to put on a take: validated by the caller ([`crate::request::NewTag`]).
+/// A tag to put on a take: validated by the caller ([`crate::request::NewTag`]). Owned, so
+/// that a write waiting in the store's queue can be written on another caller's turn.
 #[derive(Debug, Clone)]
-pub struct NewTag<'a> {
-    pub path: &'a str,
+pub struct NewTag {
+    pub path: String,
     pub range: Option<(u32, u32)>,
-    pub names: &'a [String],
-    pub note: &'a str,
-    pub author: &'a str,
+    pub names: Vec<String>,
+    pub note: String,
+    pub author: String,
     pub created_ms: i64,
 }
 
@@ -271,19 +272,17 @@ fn has_take(txn: &WriteTransaction, path: &str) -> Result<bool> {
 
 /// `tag` as it is on the take `record` whose frames' vectors are `vectors`.
 fn on_take(tag: &Tag, record: &FileRecord, vectors: &[f32]) -> Tag {
-    let stale = match tag.range {
-        Some((s, e)) => fingerprint(vectors, s, e) != Some(tag.fingerprint),
-        None => false,
-    };
-    moved_to(tag, record, stale)
+    let now = tag.range.and_then(|(s, e)| fingerprint(vectors, s, e));
+    moved_to(tag, record, now)
 }
 
-/// `tag` on the take `record`, `stale` or not.
-fn moved_to(tag: &Tag, record: &FileRecord, stale: bool) -> Tag {
+/// `tag` on the take `record`, whose frames in the tag's range now have fingerprint `now`
+/// (`None`: the take lacks them): a range tag is stale where they differ.
+fn moved_to(tag: &Tag, record: &FileRecord, now: Option<u64>) -> Tag {
     Tag {
         path: record.path.clone(),
         hash: record.hash,
-        stale,
+        stale: tag.range.is_some() && now != Some(tag.fingerprint),
         ..tag.clone()
     }
 }
@@ -383,7 +382,7 @@ pub(super) fn add(
     new: &NewTag,
     out: &mut Vec<TagChange>,
 ) -> Result<Option<Tag>> {
-    let Some(record) = take_at(txn, new.path)? else {
+    let Some(record) = take_at(txn, &new.path)? else {
         return Ok(None);
     };
     let fingerprint = match new.range {
@@ -400,9 +399,9 @@ pub(super) fn add(
         range: new.range,
         fingerprint,
         stale: false,
-        names: new.names.to_vec(),
-        note: new.note.to_string(),
-        author: new.author.to_string(),
+        names: new.names.clone(),
+        note: new.note.clone(),
+        author: new.author.clone(),
         created_ms: new.created_ms,
     };
     put(txn, None, &tag, out)?;
@@ -460,11 +459,11 @@ pub(super) fn import(
             },
         };
         if let Some(record) = home.filter(|r| r.state == FileState::Indexed) {
-            let stale = match tag.range {
-                Some(range) => range_fingerprint(txn, record.id, range)? != Some(tag.fingerprint),
-                None => false,
+            let now = match tag.range {
+                Some(range) => range_fingerprint(txn, record.id, range)?,
+                None => None,
             };
-            tag = moved_to(&tag, &record, stale);
+            tag = moved_to(&tag, &record, now);
         }
         put(txn, None, &tag, out)?;
         have.push(tag.clone());

@@ -1,6 +1,7 @@
 //! The posture vectors table: each take's frame-major `f32` vectors cut into chunks of
-//! [`CHUNK_BYTES`] (one 16 KiB leaf each), keyed by (take, chunk), so that a query re-ranking a hundred segments
-//! reads their frames (a page each for most) and not their whole takes.
+//! [`CHUNK_BYTES`] (one 16 KiB leaf each), keyed by (take, chunk), so that a query
+//! re-ranking a hundred segments reads their frames (a chunk or two each) and not their
+//! whole takes.
 
 use super::Result;
 use super::codec::decode_f32s_into;

@@ -17,6 +17,16 @@ pub struct Clip {
     pub end: u32,
 }
 
+impl From<Clip> for Span {
+    fn from(c: Clip) -> Span {
+        Span {
+            file: c.file,
+            start: c.start,
+            end: c.end,
+        }
+    }
+}
+
 /// A clip query planned on one generation.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LikePlan {
@@ -132,14 +142,7 @@ impl LikeCandidates {
         let clip = self.clip;
         let mut spans: Vec<(Span, usize)> = (self.found.best.iter().enumerate())
             .map(|(i, c)| (Span::from(c.segment), i))
-            .chain([(
-                Span {
-                    file: clip.file,
-                    start: clip.start,
-                    end: clip.end,
-                },
-                usize::MAX,
-            )])
+            .chain([(Span::from(clip), usize::MAX)])
             .collect();
         spans.sort_unstable();
         let list: Vec<Span> = spans.iter().map(|&(s, _)| s).collect();

@@ -76,9 +76,8 @@ fn search_is_the_papers_steps_narrowed_scored_and_ranked() {
     let takes = takes();
     let g = built(&takes).generation;
     let (id, _) = takes[1];
-    let nodes = g.nodes_of(id).unwrap().clone();
     for threshold in [0.0, g.t_step(), 2.0 * g.t_step()] {
-        let query = Query::new(vec![nodes[10], nodes[150]], threshold, None).unwrap();
+        let query = across_the_second_take(&g, &takes, threshold);
         let allow = |f: FileId| f != 6;
         let ranking = Ranking {
             fit_on: FitOn::Model,
@@ -331,8 +330,7 @@ fn frame_keys_rank_by_the_segments_own_frames() {
 fn a_segment_filter_narrows_before_the_count_and_the_limit() {
     let takes = takes();
     let g = built(&takes).generation;
-    let nodes = g.nodes_of(takes[1].0).unwrap().clone();
-    let query = Query::new(vec![nodes[10], nodes[150]], 2.0 * g.t_step(), None).unwrap();
+    let query = across_the_second_take(&g, &takes, 2.0 * g.t_step());
     let all = |_: FileId| true;
     let stored = stored(&takes);
     let stored = stored.as_slice();
@@ -386,8 +384,7 @@ fn a_segment_filter_narrows_before_the_count_and_the_limit() {
 fn fits_read_in_two_halves_are_the_fits_read_in_one() {
     let takes = takes();
     let g = built(&takes).generation;
-    let nodes = g.nodes_of(takes[1].0).unwrap().clone();
-    let query = Query::new(vec![nodes[10], nodes[150]], 2.0 * g.t_step(), None).unwrap();
+    let query = across_the_second_take(&g, &takes, 2.0 * g.t_step());
     let planned = g.plan(query, true).unwrap();
     let candidates = g
         .search(&planned, &Ranking::new(Order::Rank, 50), &Narrow::all())
@@ -404,4 +401,10 @@ fn fits_read_in_two_halves_are_the_fits_read_in_one() {
     }
     let lacking = candidates.fit_frames_from(&partial, 0);
     assert!(lacking.iter().any(Option::is_none), "{lacking:?}");
+}
+
+/// Two keys, the nodes of frames 10 and 150 of the second take, at `threshold`.
+fn across_the_second_take(g: &Generation, takes: &[(FileId, Vec<f32>)], threshold: f32) -> Query {
+    let nodes = g.nodes_of(takes[1].0).unwrap();
+    Query::new(vec![nodes[10], nodes[150]], threshold, None).unwrap()
 }

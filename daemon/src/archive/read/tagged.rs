@@ -103,12 +103,12 @@ mod tests {
         let put = |path: &str, range, names: &[&str]| {
             let names: Vec<String> = names.iter().map(|n| n.to_string()).collect();
             store
-                .add_tag(&crate::store::NewTag {
-                    path,
+                .add_tag(crate::store::NewTag {
+                    path: path.to_string(),
                     range,
-                    names: &names,
-                    note: "",
-                    author: "a",
+                    names: names.clone(),
+                    note: String::new(),
+                    author: "a".into(),
                     created_ms: 0,
                 })
                 .unwrap()

@@ -49,12 +49,12 @@ pub(super) fn index(store: &Store, r: &FileRecord, vectors: &[f32]) {
 
 fn tag(store: &Store, path: &str, range: Option<(u32, u32)>, name: &str) -> Option<Tag> {
     store
-        .add_tag(&NewTag {
-            path,
+        .add_tag(NewTag {
+            path: path.into(),
             range,
-            names: &[name.to_string()],
-            note: "n",
-            author: "alice",
+            names: vec![name.to_string()],
+            note: "n".into(),
+            author: "alice".into(),
             created_ms: 1,
         })
         .unwrap()

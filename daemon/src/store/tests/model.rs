@@ -930,12 +930,12 @@ impl Step {
                 })
             }
             Step::AddTag(d) => store
-                .add_tag(&NewTag {
-                    path: &d.path,
+                .add_tag(NewTag {
+                    path: d.path.clone(),
                     range: d.range,
-                    names: &d.names,
-                    note: &d.note,
-                    author: "alice",
+                    names: d.names.clone(),
+                    note: d.note.clone(),
+                    author: "alice".into(),
                     created_ms: d.created_ms,
                 })
                 .map(drop),
